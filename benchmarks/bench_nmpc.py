@@ -18,6 +18,11 @@ Run from the repository root::
     mpctrack.costs, same model, same NFZ constraints, the prediction as time-varying
     parameters) solved by do-mpc's MPC (IPOPT, its own warm start) on exactly the inputs
     our NMPC sees along one closed loop; per-step time ratio and command agreement.
+(d) Open loop on common states: along A*'s closed loop on every table-5.x row, every
+    planner (greedy, NMPC per solver, NMPC seeded by A*, LTV-MPC) plans from the same
+    observation; the mean J_p against A*'s and the share of decisions each does better or
+    worse — the optimisers compared on identical problems, free of the closed loop's
+    divergence.
 
 The NMPC/LTV variants are derived from each row's A* variant (horizon, δT, predictor,
 prediction, cost): NMPC optimises the very terms A* searches. Every number printed is
@@ -42,6 +47,7 @@ from mpctrack.formulation import Formulation, PlannerSpec
 from mpctrack.planners.base import Decision
 from mpctrack.planners.ltv_mpc import LTVMPC, LTVOptions
 from mpctrack.planners.nmpc import NMPC, NMPCOptions
+from mpctrack.planners.search import AStar, AStarOptions
 
 # ------------------------------------------------------------------ instrumentation
 RECORDS: list[dict[str, Any]] = []  # per-decision info of the instrumented planners
@@ -386,13 +392,79 @@ def _do_mpc_controller(ours: NMPC, casadi: Any, CASADI: Any) -> tuple[Any, dict[
 
 
 # ------------------------------------------------------------------------- main
+# --------------------------------------------------------------------------- (d)
+OPEN_LOOP = [("greedy", None), ("nmpc-ipopt", dict(solver="ipopt")),
+             ("nmpc-fatrop", dict(solver="fatrop")), ("nmpc-rti", dict(solver="rti")),
+             ("nmpc-fatrop + A* seed", dict(solver="fatrop", astar_init=6)),
+             ("ltv-mpc", {})]
+SHADOWS: list[tuple[str, PlannerSpec]] = []  # the planners asked at every A* decision
+OPEN_COSTS: list[dict[str, float]] = []  # per decision: planner label -> exact J_p
+
+
+def _shadowed(ctx: Any, opts: AStarOptions) -> AStar:
+    """A* flying the loop; at each of its decisions every planner of ``SHADOWS`` plans
+    from the very same observation (keeping its own warm start), and all J_p are kept."""
+    ref = AStar(ctx, opts)
+    others = [(label, registry.planners()[spec.kind].factory(ctx, spec.options))
+              for label, spec in SHADOWS]
+    inner = ref.plan
+
+    def plan(obs: Any, partners: Any = ()) -> Any:
+        p = inner(obs, partners)
+        OPEN_COSTS.append({"astar": p.cost, **{lab: o.plan(obs).cost for lab, o in others}})
+        return p
+
+    ref.plan = plan  # type: ignore[method-assign]
+    return ref
+
+
+registry.register_planner("bench-shadowed", AStarOptions)(_shadowed)
+
+
+def part_d(duration: float, seed: int) -> None:
+    """Open loop on common states: the optimisers compared on identical problems."""
+    print(f"## (d) open loop: every planner's J_p at the states of A*'s closed loop "
+          f"({duration:g} s, seed {seed})\n")
+    print("At each decision of A*'s closed loop every planner plans from the same "
+          "observation (the same J_p, eq. 5.11); ratio = mean J_p / A*'s mean J_p; "
+          "better/worse = share of decisions with J_p below/above A*'s by more than "
+          "1e-6·(1 + J_p).\n")
+    rows = []
+    forms: dict[str, Formulation] = {}
+    for tab, row, fname, variant in TABLE_ROWS:
+        form = forms.setdefault(fname, load_formulation(find_formulation(fname)))
+        SHADOWS[:] = [(lab, form.planners[variant.replace("astar", "greedy")] if o is None
+                       else derive(form, variant, "nmpc" if lab.startswith("nmpc") else "ltv",
+                                   **o)) for lab, o in OPEN_LOOP]
+        OPEN_COSTS.clear()
+        simulate(form, PlannerSpec("astar", "bench-shadowed", form.planners[variant].options),
+                 seed=seed, duration=duration)
+        a = np.array([c["astar"] for c in OPEN_COSTS])
+        tol = 1e-6 * (1.0 + a)
+        rows.append([f"{tab} {row}", "astar", f"{a.mean():.4g}", "1", "–", "–",
+                     f"{100 * np.mean(a <= 1e-9):.1f}%"])
+        for lab, _ in OPEN_LOOP:
+            c = np.array([x[lab] for x in OPEN_COSTS])
+            ratio = c.mean() / a.mean() if a.mean() > 0 else float("nan")
+            rows.append([f"{tab} {row}", lab, f"{c.mean():.4g}", f"{ratio:.3f}",
+                         f"{100 * np.mean(c < a - tol):.1f}%",
+                         f"{100 * np.mean(c > a + tol):.1f}%",
+                         f"{100 * np.mean(c <= 1e-9):.1f}%"])
+        print(f"  measured {tab} {row}: {len(a)} decisions", flush=True)
+    print()
+    print(table(["table row", "planner", "mean J_p", "ratio to A*", "better than A*",
+                 "worse than A*", "J_p = 0"], rows))
+    print()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--part", default="a,b,c")
+    ap.add_argument("--part", default="a,b,c,d")
     ap.add_argument("--horizons", default="10,20,40")
     ap.add_argument("--duration-a", type=float, default=60.0)
     ap.add_argument("--duration-b", type=float, default=600.0)
     ap.add_argument("--duration-c", type=float, default=120.0)
+    ap.add_argument("--duration-d", type=float, default=900.0)
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--quick", action="store_true", help="short runs, N = 10, 20 only")
     a = ap.parse_args()
@@ -400,6 +472,7 @@ def main() -> None:
     horizons = [int(h) for h in a.horizons.split(",")]
     if a.quick:
         horizons, a.duration_a, a.duration_b, a.duration_c = [10, 20], 20.0, 60.0, 30.0
+        a.duration_d = 60.0
     t0 = time.perf_counter()
     if "a" in parts:
         part_a([("ch5-road-simple", "astar-pred"), ("ch5-offroad", "astar-pred")], horizons,
@@ -408,6 +481,8 @@ def main() -> None:
         part_b(a.duration_b, a.seeds)
     if "c" in parts:
         part_c("ch5-road-simple", "astar-pred", a.duration_c, n=20)
+    if "d" in parts:
+        part_d(a.duration_d, seed=0)
     print(f"(benchmark wall time {time.perf_counter() - t0:.0f} s; timings on a shared "
           "machine are noisy: compare ratios from the same run)")
 

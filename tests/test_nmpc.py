@@ -293,3 +293,28 @@ def test_slack_makes_the_trapped_start_feasible_and_hpipm_refuses_it(tmp_path):
                                                        qpsol="hpipm", nfz_slack=1.0))
     with pytest.raises(Exception, match="nfz_slack"):
         make_planners(form, bad, _streams(0, 1))
+
+
+def test_astar_seed_is_the_best_of_the_tree_by_enumeration(tmp_path):
+    """``astar_init = b``: the initial guess is the cheapest of the held bank, the greedy
+    path and the A* plan — the latter equal to enumerating all b^N bank sequences of the
+    tree (an independent brute force on the exact J_p); the solver then starts there."""
+    import itertools
+
+    from mpctrack.planners.search import bank_values
+
+    form = _formulation(tmp_path)
+    b, n = 4, 4
+    obs = _obs([-300.0, -50.0, 0.3, 0.0], [-100.0, -150.0])
+    pl = _planner(form, horizon=n, astar_init=b)
+    step = pl.prepare(obs)
+    banks = bank_values(pl.ac.bank_max, b)
+    costs = [pl.exact_cost(pl.rollout(step.state, np.array(seq))[1], step.stage)
+             for seq in itertools.product(banks, repeat=n)]
+    hold = pl.exact_cost(pl.rollout(step.state, np.full(n, step.state[3]))[1], step.stage)
+    _, greedy = pl.greedy_guess(step.state, step.stage)
+    guess = pl.exact_cost(step.guess_x, step.stage)
+    assert guess == pytest.approx(min(min(costs), greedy, hold), rel=1e-9, abs=1e-12)
+    assert min(costs) < min(greedy, hold) and step.init == "astar"  # the case tests the seed
+    p = pl.plan(obs)
+    assert p.info["solver_failures"] == 0 and p.info["init"] == step.init

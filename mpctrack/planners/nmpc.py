@@ -26,7 +26,11 @@ sequences instead of a discrete tree (DESIGN.md "NMPC: build once, solve many"):
 The NLP is built once per planner (an ``nlpsol`` Function); each decision only sets
 parameters, bounds and the initial guess. The initial guess is the previous solution
 shifted by the elapsed time (primal and dual), or — option ``greedy_init`` — the best
-constant-bank path when that costs less on the exact J_p. Non-smooth hinges are replaced
+constant-bank path when that costs less on the exact J_p, or — option ``astar_init`` — the
+A* plan of :func:`~mpctrack.planners.search.astar_search` over the same J_p when it costs
+less still: the discrete global search chooses the basin, the NLP refines the bank sequence
+within it (J_p is non-convex: a shadow or a no-fly zone splits it into basins that a local
+solver started from the shifted plan does not leave). Non-smooth hinges are replaced
 by the smooth stand-in of :func:`mpctrack.costs.hinge` inside the optimiser (``smooth_m``);
 the ``cost`` reported is the exact J_p of the flown-model rollout of the plan, the same
 number greedy and A* report.
@@ -58,7 +62,16 @@ from mpctrack.config import ConfigValueError
 from mpctrack.costs import Scene, depth_weights, overlap_cost, shadow_cost, uav_stage_cost
 from mpctrack.planners.base import Decision, Observation
 from mpctrack.planners.baselines import guarded, make_guard
-from mpctrack.planners.search import Greedy, GreedyOptions, Plan, SearchOptions, greedy_search
+from mpctrack.planners.search import (
+    Greedy,
+    GreedyOptions,
+    Plan,
+    SearchOptions,
+    astar_search,
+    bank_values,
+    greedy_search,
+    reach_heuristic,
+)
 from mpctrack.prediction import make_predictor
 from mpctrack.registry import register_planner
 from mpctrack.xp import CASADI
@@ -101,6 +114,10 @@ class MPCOptions(SearchOptions):
         angle=True, gt=0))
     greedy_init: bool = field(default=True, metadata=_m(
         "start from the best constant-bank path when it beats the shifted plan on J_p"))
+    astar_init: int = field(default=0, metadata=_m(
+        "b > 0: also seed from the A* plan with b bank values per node (the search "
+        "planners' tree on the same J_p) when it beats the other guesses on J_p; 0: off",
+        ge=0, le=101))
     fallback_bank_values: int = field(default=41, metadata=_m(
         "D of the greedy fallback and of the greedy initial guess", ge=1, le=1001))
     max_iter: int = field(default=100, metadata=_m(
@@ -210,6 +227,8 @@ class MPCProblem:
         self.guard = make_guard(ctx, opts)
         base = {f.name: getattr(opts, f.name) for f in dataclasses.fields(SearchOptions)}
         self.fallback = Greedy(ctx, GreedyOptions(**base, bank_values=opts.fallback_bank_values))
+        self.astar_banks = (bank_values(self.ac.bank_max, opts.astar_init)
+                            if opts.astar_init else None)
         self.Kn = min(opts.nfz_slots, len(self.scene.nfz_radii))
         self.Ko = min(opts.occ_slots, len(self.scene.occ_radii)) if opts.cost.w_sh > 0 else 0
         self.slack = self.Kn > 0 and opts.nfz_slack > 0
@@ -350,6 +369,17 @@ class MPCProblem:
                                    self.weights)
         return np.full(self.N, self.fallback.banks[k]), cost
 
+    def astar_guess(self, state: np.ndarray, stage: Any, near: Scene,
+                    targets: np.ndarray, paths: Sequence[np.ndarray]) -> tuple[np.ndarray, float]:
+        """The A* plan over the same J_p (b = ``astar_init``, admissible reach
+        heuristic, thesis 5.4.1): ``(banks (N,), J_p)``."""
+        assert self.astar_banks is not None
+        h = reach_heuristic(self.opts.cost, near, targets, self.weights, self.ac.speed * self.dT,
+                            paths, self.opts.w_ov)
+        seq, _, cost, _, _ = astar_search(self.ac, state, self.astar_banks, self.N, self.dT,
+                                          stage, self.weights, h, batch=16)
+        return self.astar_banks[np.asarray(seq)], cost
+
     # ------------------------------------------------------------- receding horizon
     def solve(self, step: Step) -> tuple[bool, np.ndarray, dict[str, Any], Stored | None]:
         """Subclass: ``(ok, banks (N,), info, plan to store or None)``."""
@@ -378,11 +408,16 @@ class MPCProblem:
         else:
             step.init, guess = "hold", np.full(self.N, state[3])
         step.guess_u, step.guess_x = self.rollout(state, guess)
+        seeds = []
         if o.greedy_init:
-            g_u, g_cost = self.greedy_guess(state, stage)
-            if g_cost < self.exact_cost(step.guess_x, stage):
-                step.init, step.duals = "greedy", None
-                step.guess_u, step.guess_x = self.rollout(state, g_u)
+            seeds.append(("greedy", *self.greedy_guess(state, stage)))
+        if self.astar_banks is not None:
+            seeds.append(("astar", *self.astar_guess(state, stage, near, targets, paths)))
+        best = self.exact_cost(step.guess_x, stage)
+        for name, u, cost in seeds:
+            if cost < best:
+                best, step.init, step.duals = cost, name, None
+                step.guess_u, step.guess_x = self.rollout(state, u)
         return step
 
     def plan(self, obs: Observation, partners: Sequence[tuple[np.ndarray, np.ndarray]] = ()
