@@ -71,6 +71,7 @@ from mpctrack.planners.search import (
     bank_values,
     greedy_search,
     reach_heuristic,
+    resample_path,
 )
 from mpctrack.prediction import make_predictor
 from mpctrack.registry import register_planner
@@ -392,8 +393,7 @@ class MPCProblem:
         targets = self.predictor.predict(obs, self.times)
         o = self.opts
         near = self.scene.near(state[:2], self.reach, targets, self.r_cr, o.cost.r_sh, o.cost.c1)
-        paths = [np.stack([np.interp(self.times, t, xy[:, 0]), np.interp(self.times, t, xy[:, 1])],
-                          axis=1) for t, xy in partners] if o.w_ov > 0 else []
+        paths = [resample_path(self.times, t, xy) for t, xy in partners] if o.w_ov > 0 else []
         stage = self.fallback.stage_fn(targets, near, paths)
         nfz, active, occ, counts = self.select(state, targets)
         step = Step(obs.t, state, targets, stage, self.params(targets, nfz, occ, paths), nfz,

@@ -303,7 +303,7 @@ def reach_heuristic(opts: CostOptions, scene: Scene, targets: np.ndarray, weight
 
 
 # ------------------------------------------------------------------------ planners
-def _resample(times: np.ndarray, src_t: np.ndarray, src_xy: np.ndarray) -> np.ndarray:
+def resample_path(times: np.ndarray, src_t: np.ndarray, src_xy: np.ndarray) -> np.ndarray:
     """A partner path at our times (linear, held at its ends)."""
     return np.stack([np.interp(times, src_t, src_xy[:, 0]),
                      np.interp(times, src_t, src_xy[:, 1])], axis=1)
@@ -353,7 +353,7 @@ class SearchPlanner:
         r_cr = self.scene.nfz_margin if o.cost.r_cr is None else o.cost.r_cr
         scene = self.scene.near(state[:2], self.reach_step * o.horizon, targets, r_cr,
                                 o.cost.r_sh, o.cost.c1)
-        paths = [_resample(self.times, t, xy) for t, xy in partners] if o.w_ov > 0 else []
+        paths = [resample_path(self.times, t, xy) for t, xy in partners] if o.w_ov > 0 else []
         stage = self.stage_fn(targets, scene, paths)
         bank, states, cost, info = self._search(state, stage, scene, targets, paths)
         bank, over = guarded(self.guard, state, bank)
