@@ -391,7 +391,6 @@ def _do_mpc_controller(ours: NMPC, casadi: Any, CASADI: Any) -> tuple[Any, dict[
     return mpc, state
 
 
-# ------------------------------------------------------------------------- main
 # --------------------------------------------------------------------------- (d)
 OPEN_LOOP = [("greedy", None), ("nmpc-ipopt", dict(solver="ipopt")),
              ("nmpc-fatrop", dict(solver="fatrop")), ("nmpc-rti", dict(solver="rti")),
@@ -457,6 +456,7 @@ def part_d(duration: float, seed: int) -> None:
     print()
 
 
+# ------------------------------------------------------------------------- main
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--part", default="a,b,c,d")

@@ -8,6 +8,7 @@ geometry of a target far to one side.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import textwrap
 
 import casadi
@@ -20,6 +21,7 @@ from mpctrack.formulation import PlannerSpec
 from mpctrack.planners.base import Observation
 from mpctrack.planners.ltv_mpc import LTVOptions
 from mpctrack.planners.nmpc import NMPCOptions, assign_slots, shift_plan
+from mpctrack.planners.search import bank_values
 from mpctrack.sim import _streams, make_planners
 
 COST = "cost = { w_e = 1.0, w_o = 10.0, w_sh = 1.0, r_min = 20.0, r_max = 120.0, eps = 10.0 }"
@@ -299,10 +301,6 @@ def test_astar_seed_is_the_best_of_the_tree_by_enumeration(tmp_path):
     """``astar_init = b``: the initial guess is the cheapest of the held bank, the greedy
     path and the A* plan — the latter equal to enumerating all b^N bank sequences of the
     tree (an independent brute force on the exact J_p); the solver then starts there."""
-    import itertools
-
-    from mpctrack.planners.search import bank_values
-
     form = _formulation(tmp_path)
     b, n = 4, 4
     obs = _obs([-300.0, -50.0, 0.3, 0.0], [-100.0, -150.0])

@@ -29,8 +29,8 @@ shifted by the elapsed time (primal and dual), or — option ``greedy_init`` —
 constant-bank path when that costs less on the exact J_p, or — option ``astar_init`` — the
 A* plan of :func:`~mpctrack.planners.search.astar_search` over the same J_p when it costs
 less still: the discrete global search chooses the basin, the NLP refines the bank sequence
-within it (J_p is non-convex: a shadow or a no-fly zone splits it into basins that a local
-solver started from the shifted plan does not leave). Non-smooth hinges are replaced
+within it (J_p is non-convex: a shadow or a no-fly zone splits it into basins, and a local
+solver started from the shifted plan need not leave its own). Non-smooth hinges are replaced
 by the smooth stand-in of :func:`mpctrack.costs.hinge` inside the optimiser (``smooth_m``);
 the ``cost`` reported is the exact J_p of the flown-model rollout of the plan, the same
 number greedy and A* report.
