@@ -16,9 +16,10 @@ import json
 import tempfile
 import time
 
-from mpctrack.experiments import Job, run_sweep
-from mpctrack.formulation import find_formulation, load_formulation
-from mpctrack.metrics import deterministic
+from mpctrack.experiments.sweep import Job, run_sweep
+from mpctrack.problem.load import find_formulation
+from mpctrack.sim.build import load_formulation
+from mpctrack.sim.metrics import deterministic
 
 DEFAULT_FORMS = "demo-roads,demo-arena,ch4-static"
 

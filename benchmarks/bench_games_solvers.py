@@ -129,15 +129,17 @@ def bench_zero_sum(board: Board, repeats: int) -> dict:
     t_lp_sp, v_lp_sp = timed(lambda: full_lp_scipy(A), repeats)
     t_do, res = timed(lambda: double_oracle_search(A), repeats)
     t_sp, res_sp = timed(lambda: double_oracle_search(A, solver="scipy"), repeats)
+    v_do, v_sp = res.values[0], res_sp.values[0]
+    rows, cols = res.support
     return {
         "n": A.shape[0],
         "lp": t_lp,
         "lp_scipy": t_lp_sp,
         "do": t_do,
         "do_scipy": t_sp,
-        "dv": max(abs(res.value - v_lp), abs(res_sp.value - v_lp), abs(v_lp_sp - v_lp)),
+        "dv": max(abs(v_do - v_lp), abs(v_sp - v_lp), abs(v_lp_sp - v_lp)),
         "iters": res.iterations,
-        "support": f"{len(res.rows)}x{len(res.cols)}",
+        "support": f"{len(rows)}x{len(cols)}",
         "value": v_lp,
     }
 
@@ -162,7 +164,7 @@ def bench_pure_nash(board: Board, repeats: int, starts: int) -> dict:
         t_lazy.append(t)
         assert lazy == res, "lazy and array tabu search must agree"
         evals.append(res.evaluations)
-        valid += res.profile is not None and res.profile in ne
+        valid += res.pure is not None and res.pure in ne
     return {
         "n": n,
         "n_ne": len(ne),

@@ -15,7 +15,7 @@ Run from the repository root::
     LTV-MPC beside greedy and A*, with the same predictor and cost options as the row's
     A* variant; then the targets of issue 5 checked as measured.
 (c) If do-mpc is importable: the same OCP (nodes only, m = 1; same cost terms from
-    mpctrack.costs, same model, same NFZ constraints, the prediction as time-varying
+    mpctrack.costs.thesis, same model, same NFZ constraints, the prediction as time-varying
     parameters) solved by do-mpc's MPC (IPOPT, its own warm start) on exactly the inputs
     our NMPC sees along one closed loop; per-step time ratio and command agreement.
 (d) Open loop on common states: along A*'s closed loop on every table-5.x row, every
@@ -43,11 +43,11 @@ from typing import Any
 import numpy as np
 
 from mpctrack import find_formulation, load_formulation, registry, simulate
-from mpctrack.formulation import Formulation, PlannerSpec
-from mpctrack.planners.base import Decision
-from mpctrack.planners.ltv_mpc import LTVMPC, LTVOptions
-from mpctrack.planners.nmpc import NMPC, NMPCOptions
+from mpctrack.interfaces import Decision
+from mpctrack.planners.mpc.ltv import LTVMPC, LTVOptions
+from mpctrack.planners.mpc.nmpc import NMPC, NMPCOptions
 from mpctrack.planners.search import AStar, AStarOptions
+from mpctrack.problem.schema import Formulation, PlannerSpec
 
 # ------------------------------------------------------------------ instrumentation
 RECORDS: list[dict[str, Any]] = []  # per-decision info of the instrumented planners
@@ -281,7 +281,7 @@ def part_c(fname: str, variant: str, duration: float, n: int) -> None:
         return
     import casadi
 
-    from mpctrack.xp import CASADI
+    from mpctrack.dynamics.xp import CASADI
 
     form = load_formulation(find_formulation(fname))
     spec = with_horizon(derive(form, variant, "nmpc", solver="ipopt", nfz_substeps=1), n)
@@ -338,7 +338,7 @@ def part_c(fname: str, variant: str, duration: float, n: int) -> None:
 
 def _do_mpc_controller(ours: NMPC, casadi: Any, CASADI: Any) -> tuple[Any, dict[str, Any]]:
     """do-mpc's MPC of the same OCP as ``ours`` (nodes only): discrete model = the shared
-    arc step over δT, lterm/mterm = J_i^d from mpctrack.costs, NFZ slots as nl constraints,
+    arc step over δT, lterm/mterm = J_i^d from mpctrack.costs.thesis, NFZ slots as nl constraints,
     targets and slots as time-varying parameters."""
     import do_mpc
 

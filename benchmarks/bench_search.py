@@ -29,11 +29,11 @@ import time
 import numpy as np
 
 import mpctrack
-from mpctrack.formulation import find_formulation
+from mpctrack.interfaces import Observation
 from mpctrack.planners import search
-from mpctrack.planners.base import Observation
-from mpctrack.registry import planners
-from mpctrack.sim import make_planners
+from mpctrack.problem.load import find_formulation
+from mpctrack.problem.registry import planners
+from mpctrack.sim.loop import make_planners
 
 
 def decision_states(form, planner: str, n: int, seed: int = 0) -> list[Observation]:

@@ -1,4 +1,4 @@
-"""The ``mpctrack`` command (DESIGN.md public contract).
+"""The ``mpctrack`` command (docs/architecture.md; the public contract is in README.md).
 
 Exit codes: 0 success; 2 bad input, reported as one line
 ``mpctrack: error: <file>: <field>: <reason>`` with no traceback and no output files;
@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from mpctrack.config import FormulationError
+from mpctrack.problem.config import FormulationError
 
 ARGS = "<command line>"
 
@@ -109,9 +109,10 @@ def _executor(args: argparse.Namespace) -> str:
 
 
 def cmd_list() -> int:
-    from mpctrack import registry
-    from mpctrack.formulation import formulation_dir, load_formulation
-    from mpctrack.reproduce import tables
+    from mpctrack.problem import registry
+    from mpctrack.problem.load import formulation_dir
+    from mpctrack.reproduce.spec import tables
+    from mpctrack.sim.build import load_formulation
 
     print("Formulations:")
     for path in sorted(formulation_dir().glob("*.toml")):
@@ -131,9 +132,10 @@ def cmd_list() -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from mpctrack.formulation import find_formulation, load_formulation
-    from mpctrack.results import ResultsWriter, safe_name, save_log
-    from mpctrack.sim import simulate
+    from mpctrack.experiments.results import ResultsWriter, safe_name, save_log
+    from mpctrack.problem.load import find_formulation
+    from mpctrack.sim.build import load_formulation
+    from mpctrack.sim.loop import simulate
 
     form = load_formulation(find_formulation(args.formulation))
     spec = form.planner_spec(args.planner)
@@ -150,13 +152,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"  {key:<22} {m[key]}")
     stem = f"{safe_name(form.name)}-{safe_name(spec.name)}-seed{args.seed}"
     if args.plot:
-        from mpctrack.plots import trajectory, visibility_timeline
+        from mpctrack.experiments.plots import trajectory, visibility_timeline
 
         trajectory(result, out / f"{stem}.png")
         visibility_timeline(result, out / f"{stem}-timeline.png")
         print(f"  plot                   {out / f'{stem}.png'}")
     if args.gif:
-        from mpctrack.plots import animate
+        from mpctrack.experiments.plots import animate
 
         print(f"  animation              {animate(result, out / f'{stem}.gif')}")
     if args.save_log:
@@ -166,10 +168,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from mpctrack.experiments import Job, run_sweep
-    from mpctrack.formulation import find_formulation, load_formulation
-    from mpctrack.report import bench_report
-    from mpctrack.results import write_atomic
+    from mpctrack.experiments.report import bench_report
+    from mpctrack.experiments.results import write_atomic
+    from mpctrack.experiments.sweep import Job, run_sweep
+    from mpctrack.problem.load import find_formulation
+    from mpctrack.sim.build import load_formulation
 
     jobs = []
     for name in args.formulations:
@@ -193,7 +196,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from mpctrack.reproduce import run_tables, tables
+    from mpctrack.reproduce.spec import run_tables, tables
 
     known = tables()
     names = list(known) if args.tables == ["all"] else args.tables
@@ -208,8 +211,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from mpctrack import plots
-    from mpctrack.results import RESULTS, StoredRun, iter_records
+    from mpctrack.experiments import plots
+    from mpctrack.experiments.results import RESULTS, StoredRun, iter_records
 
     root = Path(args.results_dir)
     if not (root / RESULTS).is_file():

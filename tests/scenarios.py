@@ -35,9 +35,9 @@ from typing import Any, Literal, get_args, get_origin
 
 import numpy as np
 
-from mpctrack import registry
-from mpctrack.config import FormulationError
-from mpctrack.models import DubinsAircraft
+from mpctrack.dynamics.models import DubinsAircraft
+from mpctrack.problem import registry
+from mpctrack.problem.config import FormulationError
 
 G = 9.81
 
@@ -516,8 +516,8 @@ def accepts(form: Any, steps: int = 3) -> str | None:
     """None if the planner of ``form`` accepts it, else the reason it refuses: its factory
     (FormulationError on planners.*) or, a planner bug, a ConfigValueError raised by its
     first decisions (see OPTIONS_CHECKED_MID_RUN in test_fuzz_formulations.py)."""
-    from mpctrack.config import ConfigValueError
-    from mpctrack.sim import simulate
+    from mpctrack.problem.config import ConfigValueError
+    from mpctrack.sim.loop import simulate
 
     try:
         simulate(form, duration=form.sim.dt * form.sim.decide_every * steps)
@@ -580,7 +580,8 @@ def long_mission(kind: str, duration: float, directory: str, samples: int = 24,
     below ``fast_ms`` (the result then holds ``not_fast``: that p95)."""
     import time
 
-    from mpctrack import load_formulation, sim
+    from mpctrack import load_formulation
+    from mpctrack.sim import loop as sim
 
     form = load_formulation(write_formulation(Path(directory), long_world(kind, duration),
                                               f"long-{kind}"))

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from mpctrack.camera import Camera, relative_geometry
-from mpctrack.formulation import CameraConfig
+from mpctrack.dynamics.camera import Camera, relative_geometry
+from mpctrack.problem.schema import CameraConfig
 
 UAV = np.array([0.0, 0.0, 0.0, 0.0])  # at the origin, heading east, wings level
 

@@ -6,10 +6,10 @@ import json
 
 import pytest
 
-from mpctrack.experiments import Job, run_sweep
-from mpctrack.formulation import find_formulation, formulation_dir
-from mpctrack.metrics import deterministic
-from mpctrack.results import ResultsWriter, iter_records, load
+from mpctrack.experiments.results import ResultsWriter, iter_records, load
+from mpctrack.experiments.sweep import Job, run_sweep
+from mpctrack.problem.load import find_formulation, formulation_dir
+from mpctrack.sim.metrics import deterministic
 
 REQUIRED = {"visibility_ratio", "vis_loss_s", "score", "nfz_incursions", "min_nfz_clearance_m",
             "decision_ms_median", "decision_ms_p95", "realtime_factor"}
@@ -99,7 +99,7 @@ def test_plot_redraws_from_stored_results(cli, tmp_path):
 
 
 def test_reproduce_runner_renders_thesis_beside_ours(tmp_path):
-    from mpctrack.reproduce import _TABLES, Cell, TableSpec, register_table, run_tables
+    from mpctrack.reproduce.spec import _TABLES, Cell, TableSpec, register_table, run_tables
 
     spec = TableSpec(
         name="table-test", title="runner check", thesis_ref="none", metrics=("visibility_ratio",),

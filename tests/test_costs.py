@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mpctrack import costs
-from mpctrack.costs import CostOptions, Scene, TargetCostOptions
-from mpctrack.geometry import shadow_centre
-from mpctrack.xp import CASADI, NP
+from mpctrack.costs import thesis as costs
+from mpctrack.costs.thesis import CostOptions, Scene, TargetCostOptions
+from mpctrack.dynamics.xp import CASADI, NP
+from mpctrack.world.geometry import shadow_centre
 
 coord = st.floats(-300, 300, allow_nan=False)
 angle = st.floats(-math.pi, math.pi, allow_nan=False)
@@ -170,7 +170,7 @@ def test_scene_near_keeps_every_cost() -> None:
 
 
 def test_options_reject_an_empty_band() -> None:
-    from mpctrack.config import ConfigValueError
+    from mpctrack.problem.config import ConfigValueError
 
     with pytest.raises(ConfigValueError):
         CostOptions(r_min=100.0, r_max=105.0, eps=10.0)

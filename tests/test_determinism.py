@@ -8,7 +8,7 @@ executor; different seeds differ wherever randomness is drawn.
   (or spawned children from it), three seeds must not all give the same run; if none
   did, the seed must not matter at all.
 * One sweep of every planner's scenario gives identical result lines (metrics minus the
-  wall-clock keys, :func:`mpctrack.metrics.deterministic`) on the serial executor, a
+  wall-clock keys, :func:`mpctrack.sim.metrics.deterministic`) on the serial executor, a
   process pool (spawned workers: fresh interpreters, other hash seeds) and a Dask
   LocalCluster.
 """
@@ -22,9 +22,11 @@ import numpy as np
 import pytest
 import scenarios as sc
 
-from mpctrack import load_formulation, registry, sim
-from mpctrack.experiments import Job, run_sweep
-from mpctrack.metrics import deterministic
+from mpctrack import load_formulation
+from mpctrack.experiments.sweep import Job, run_sweep
+from mpctrack.problem import registry
+from mpctrack.sim import loop as sim
+from mpctrack.sim.metrics import deterministic
 
 PLANNERS = list(registry.planners())
 DURATION = 10.0

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from mpctrack import load_formulation
-from mpctrack.config import FormulationError
-from mpctrack.formulation import formulation_dir
+from mpctrack.problem.config import FormulationError
+from mpctrack.problem.load import formulation_dir
 
 BASE = """
 name = "t"

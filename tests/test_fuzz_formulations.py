@@ -7,7 +7,7 @@ unknown planners and behaviours, a UAV start inside a NFZ, an empty road network
 path-like names, deeply nested tables and arrays, truncated, byte-flipped, binary,
 UTF-16 and non-UTF-8 files.
 
-The contract (DESIGN.md): a bad file gives one :class:`FormulationError` naming the
+The contract (docs/architecture.md): a bad file gives one :class:`FormulationError` naming the
 file, the field and the reason in one line, and ``mpctrack run`` exits 2 with the one
 line ``mpctrack: error: <file>: <field>: <reason>`` on stderr, no traceback and no
 ``--out`` directory. Any other exception is a bug. A file that loads must run (a few
@@ -36,11 +36,12 @@ import scenarios as sc
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mpctrack import load_formulation, registry, simulate
+from mpctrack import load_formulation, simulate
 from mpctrack.cli import main
-from mpctrack.config import ConfigValueError, FormulationError, join, key_text
-from mpctrack.formulation import formulation_dir
-from mpctrack.results import iter_records
+from mpctrack.experiments.results import iter_records
+from mpctrack.problem import registry
+from mpctrack.problem.config import ConfigValueError, FormulationError, join, key_text
+from mpctrack.problem.load import formulation_dir
 
 SEEDS = {p.stem: tomllib.loads(p.read_text()) for p in sorted(formulation_dir().glob("*.toml"))}
 TOP_KEYS = {"sim", "world", "uav", "target", "planner", "name", "description", "thesis",

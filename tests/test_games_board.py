@@ -13,9 +13,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import mpctrack
-from mpctrack.camera import Camera
-from mpctrack.config import ConfigValueError, FormulationError
-from mpctrack.formulation import CameraConfig, find_formulation
+from mpctrack.dynamics.camera import Camera
 from mpctrack.games import pure_nash_equilibria
 from mpctrack.games.board import (
     Board,
@@ -41,7 +39,10 @@ from mpctrack.games.payoffs import (
 )
 from mpctrack.games.stealth import StealthMap, neighbour_count, shadow_length
 from mpctrack.planners.board import least_regret_profile
-from mpctrack.world import DiscOccluders, World
+from mpctrack.problem.config import ConfigValueError, FormulationError
+from mpctrack.problem.load import find_formulation
+from mpctrack.problem.schema import CameraConfig
+from mpctrack.world.world import DiscOccluders, World
 
 
 def scene(seed: int = 0, prisms: bool = False) -> World:
@@ -365,9 +366,9 @@ def test_team_planner_needs_two_uavs():
 
 
 def test_team_rules_choose_what_the_thesis_says():
-    from mpctrack.planners.base import Context
+    from mpctrack.interfaces import Context
     from mpctrack.planners.board import BoardModel, TeamBoardPlanner
-    from mpctrack.sim import aircraft_of
+    from mpctrack.sim.loop import aircraft_of
 
     form = mpctrack.load_formulation(find_formulation("ch6-four-occluders"))
     ctx = Context(form, form.world, aircraft_of(form), tuple(Camera(u.camera) for u in
@@ -404,9 +405,9 @@ def test_mixed_planner_is_seeded_and_seeds_differ():
 def test_evader_hides_from_a_still_observer():
     """Against a UAV hovering in place (a still observer), the utility-maximising evader
     drives from open ground into a building's shadow and stays there."""
-    from mpctrack.games.evader import BoardEvader, BoardEvaderOptions
-    from mpctrack.planners.base import Context
-    from mpctrack.sim import aircraft_of
+    from mpctrack.interfaces import Context
+    from mpctrack.sim.loop import aircraft_of
+    from mpctrack.targets.board_evader import BoardEvader, BoardEvaderOptions
 
     form = mpctrack.load_formulation(find_formulation("ch6-four-occluders-solo"))
     world = form.world
@@ -426,7 +427,7 @@ def test_evader_hides_from_a_still_observer():
 # ------------------------------------------------------------------------------ tables
 
 def test_ch6_tables_name_real_cells_and_checks_read_means():
-    from mpctrack.reproduce import tables
+    from mpctrack.reproduce.spec import tables
 
     specs = {n: s for n, s in tables().items() if n in
              ("table-6.1", "table-6.2", "table-6.3", "table-6.4")}
@@ -450,7 +451,7 @@ def test_ch6_tables_name_real_cells_and_checks_read_means():
 
 
 def test_landscape_figure_writes_a_png(tmp_path):
-    from mpctrack.tables.ch6 import landscape_figure
+    from mpctrack.reproduce.ch6 import landscape_figure
 
     path = landscape_figure("ch6-medium", tmp_path / "f.png", quick=True)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -461,14 +462,14 @@ def test_evader_with_stealth_attraction_runs(tmp_path):
     L_sh from eq. 6.22 at the default distance, the map built once."""
     text = find_formulation("ch6-medium").read_text()
     path = tmp_path / "stealthy.toml"
-    path.write_text(text.replace("[target.options]\n", "[target.options]\ne_stealth = 2.0\n"))
+    path.write_text(text + "\n[target.options]\ne_stealth = 2.0\n")  # merged over ch6-light's
     form = mpctrack.load_formulation(path)
     assert form.target_options.e_stealth == 2.0
     res = mpctrack.simulate(form, "utility", seed=0, duration=10.0)
     _check_run(res, form)
-    from mpctrack.games.evader import BoardEvader
+    from mpctrack.targets.board_evader import BoardEvader
 
-    ev = mpctrack.sim.make_target(form, np.random.default_rng(0))
+    ev = mpctrack.sim.loop.make_target(form, np.random.default_rng(0))
     assert isinstance(ev, BoardEvader) and ev.stealth is not None
     h = form.world.cylinders.heights.mean()
     assert ev.stealth.board.cell == pytest.approx(shadow_length(50.0, h, 40.0))

@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.optimize import linprog
 
-from mpctrack.games import solvers as gs
 from mpctrack.games.solvers import (
+    GameSolution,
     GameSolverError,
     argmax,
     cooperative_nash,
@@ -31,6 +31,7 @@ from mpctrack.games.solvers import (
     tabu_search_lazy,
     utility_max,
 )
+from mpctrack.games.solvers import zero_sum as zs
 
 SETTINGS = settings(max_examples=40, deadline=None)
 TOL = 1e-6
@@ -241,9 +242,9 @@ def test_local_minimax_equals_unpruned_brute_force(seed, depth, ties):
     # brute force: the first root move (in neighbour order) reaching the max value
     root_values = [plain_minimax(value_fn, q, e0, nb, depth - 1, False) for q in nb(p0)]
     best = max(root_values)
-    assert pruned.value == pytest.approx(best) and full.value == pytest.approx(best)
-    assert pruned.move == full.move == nb(p0)[root_values.index(best)]
-    assert pruned.nodes <= full.nodes
+    assert pruned.values[0] == pytest.approx(best) and full.values[0] == pytest.approx(best)
+    assert pruned.pure == full.pure == (nb(p0)[root_values.index(best)],)
+    assert pruned.iterations <= full.iterations
 
 
 def test_local_minimax_counts_every_node_without_pruning():
@@ -253,8 +254,8 @@ def test_local_minimax_counts_every_node_without_pruning():
 
     res = local_minimax(lambda p, e: -abs(p - e), 0, 2, nb, 2, prune=False)
     # root, 2 pursuer moves, each followed by 2 evader moves (evader at 2: {1, 2})
-    assert res.nodes == 1 + 2 + 2 * 2
-    assert res.move == 1 and res.value == -1.0
+    assert res.iterations == 1 + 2 + 2 * 2
+    assert res.pure == (1,) and res.values == (-1.0,) and res.status == "minimax"
     with pytest.raises(ValueError):
         local_minimax(lambda p, e: 0.0, 0, 0, nb, 0)
 
@@ -283,7 +284,7 @@ def test_tabu_returns_only_true_equilibria(game, seed):
     rng = np.random.default_rng(seed)
     start = (int(rng.integers(A.shape[0])), int(rng.integers(A.shape[1])))
     res = tabu_search(A, B, start=start, rng=rng)
-    assert res.profile is None or res.profile in ne
+    assert res.pure is None or res.pure in ne
     assert res.evaluations <= A.size
 
 
@@ -309,10 +310,10 @@ def test_tabu_hit_rate_on_random_games():
     for A, B in random_games_with_pure_ne(200, (10, 10), seed=0):
         ne = set(brute_force_ne(A, B))
         res = tabu_search(A, B, rng=rng)
-        assert res.profile is None or res.profile in ne
-        hits += res.found
+        assert res.pure is None or res.pure in ne
+        hits += res.pure is not None
         plain = tabu_search(A, B, rng=rng, tabu_size=1, restart_after=10**9)
-        plain_hits += plain.found
+        plain_hits += plain.pure is not None
     print(f"\ntabu hit rate {hits / 200:.3f} vs plain best response {plain_hits / 200:.3f}")
     assert hits / 200 >= 0.95
     assert hits > plain_hits
@@ -321,21 +322,22 @@ def test_tabu_hit_rate_on_random_games():
 def test_tabu_finds_equilibrium_at_start_with_one_row_and_column():
     A = np.array([[3.0, 0.0, 0.0], [0.0, 2.0, 0.0]])
     res = tabu_search(A, A, start=(0, 0))
-    assert res.profile == (0, 0) and res.steps == 1
+    assert res.pure == (0, 0) and res.iterations == 1 and res.status == "nash"
+    assert res.values == (3.0, 3.0)
     assert res.evaluations == A.shape[0] + A.shape[1] - 1  # column 0 of A and row 0 of B
 
 
 def test_tabu_none_without_pure_equilibrium_and_budgets_respected():
     A = np.array([[1.0, -1.0], [-1.0, 1.0]])  # matching pennies: no pure NE
     res = tabu_search(A, -A, rng=np.random.default_rng(0), max_steps=50)
-    assert res.profile is None and res.steps == 50
+    assert res.pure is None and res.iterations == 50 and res.status == "budget"
     assert tabu_pure_nash(A, -A, max_steps=50) is None
     rng = np.random.default_rng(3)
     A, B = rng.random((30, 30)), rng.random((30, 30))
     res = tabu_search(A, B, rng=rng, max_evals=100)
     assert res.evaluations <= 100
     res = tabu_search(A, B, rng=rng, max_steps=3)
-    assert res.steps <= 3
+    assert res.iterations <= 3
 
 
 def test_tabu_lazy_matches_array_version_and_counts_calls():
@@ -352,7 +354,31 @@ def test_tabu_lazy_matches_array_version_and_counts_calls():
     assert lazy == eager
     assert len(calls) == len(set(calls)) == lazy.evaluations  # cached: each cell once
     found = tabu_pure_nash_lazy(payoff, A.shape, start=(2, 3), rng=np.random.default_rng(7))
-    assert found == eager.profile
+    assert found == eager.pure
+
+
+@SETTINGS
+@given(game=int_game(6), seed=st.integers(0, 10**6), max_evals=st.none() | st.integers(1, 40))
+def test_tabu_on_arrays_is_the_lazy_search_over_a_matrix_lookup(game, seed, max_evals):
+    """tabu_search reads the arrays vectorised; it must take exactly the lazy search's path
+    (same profile, steps, evaluation count and status), budgets included."""
+    A, B = game
+    calls: list[tuple[int, int]] = []
+
+    def payoff(i, j):
+        calls.append((i, j))
+        return A[i, j], B[i, j]
+
+    lazy = tabu_search_lazy(payoff, A.shape, rng=np.random.default_rng(seed), max_evals=max_evals)
+    eager = tabu_search(A, B, rng=np.random.default_rng(seed), max_evals=max_evals)
+    assert isinstance(eager, GameSolution) and lazy == eager
+    assert len(calls) == eager.evaluations
+    if eager.pure is not None:
+        i, j = eager.pure
+        assert eager.values == (A[i, j], B[i, j]) and eager.status == "nash"
+        assert [int(np.argmax(x)) for x in eager.strategies] == [i, j]
+    else:
+        assert eager.status == "budget" and eager.strategies == () == eager.values
 
 
 def test_tabu_lazy_on_board_game_evaluates_far_less_than_full_matrix():
@@ -363,7 +389,7 @@ def test_tabu_lazy_on_board_game_evaluates_far_less_than_full_matrix():
     for _ in range(5):
         start = (int(rng.integers(100)), int(rng.integers(100)))
         res = tabu_search_lazy(lambda i, j: (A[i, j], B[i, j]), A.shape, start=start, rng=rng)
-        assert res.profile in ne
+        assert res.pure in ne
         assert res.evaluations < A.size // 4
 
 
@@ -419,21 +445,21 @@ def test_solve_zero_sum_rejects_non_equilibrium(monkeypatch):
     def garbage(M, solver):
         return np.array([1.0, 0.0]), np.array([1.0, 0.0]), 0.0
 
-    monkeypatch.setattr(gs, "_cvxpy_row_lp", garbage)
+    monkeypatch.setattr(zs, "_cvxpy_row_lp", garbage)
     with pytest.raises(GameSolverError):
         solve_zero_sum(A)
 
 
 def test_solve_zero_sum_falls_back_to_column_lp_when_duals_are_bad(monkeypatch):
     A = np.array([[2.0, -1.0], [-1.0, 1.0]])
-    real, calls = gs._cvxpy_row_lp, []
+    real, calls = zs._cvxpy_row_lp, []
 
     def bad_duals_first(M, solver):
         x, y, v = real(M, solver)
         calls.append(M.shape)
         return (x, np.array([1.0, 0.0]), v) if len(calls) == 1 else (x, y, v)
 
-    monkeypatch.setattr(gs, "_cvxpy_row_lp", bad_duals_first)
+    monkeypatch.setattr(zs, "_cvxpy_row_lp", bad_duals_first)
     x, y, v = solve_zero_sum(A)
     assert len(calls) == 2  # the column player's LP was solved explicitly
     assert v == pytest.approx(0.2, abs=TOL)  # (ad - bc) / (a - b - c + d) = 1 / 5
@@ -458,9 +484,17 @@ def test_double_oracle_matches_full_lp_structured(solver):
     A, _, _ = board_game(8, seed=2)  # 64 x 64
     _, _, v_full = solve_zero_sum(A)
     res = double_oracle_search(A, solver=solver)
-    assert res.value == pytest.approx(v_full, abs=TOL)
-    assert_equilibrium(A, res.x, res.y, res.value)
-    assert len(res.rows) < A.shape[0] and len(res.cols) < A.shape[1]
+    (x, y), (v, v_col) = res.strategies, res.values
+    assert res.status == "optimal" and v_col == -v and res.pure is None
+    assert v == pytest.approx(v_full, abs=TOL)
+    assert_equilibrium(A, x, y, v)
+    rows, cols = res.support
+    assert len(rows) < A.shape[0] and len(cols) < A.shape[1]
+    assert np.all(x[np.setdiff1d(np.arange(A.shape[0]), rows)] == 0.0)
+    x2, y2, v2 = double_oracle(A, solver=solver)  # the same search, the (x, y, value) view
+    np.testing.assert_array_equal(x2, x)
+    np.testing.assert_array_equal(y2, y)
+    assert v2 == v
 
 
 def test_double_oracle_budget_error():
@@ -525,18 +559,20 @@ def test_hierarchical_vs_brute_force(T, data):
 def test_cooperative_nash_vs_brute_force(game, seed):
     U1, U2 = game
     res = cooperative_nash(U1, U2, rng=np.random.default_rng(seed))
-    if res.method == "nash":
-        assert res.profile in brute_force_ne(U1, U2)
+    i, j = res.pure
+    assert res.values == (U1[i, j], U2[i, j])
+    if res.status == "nash":
+        assert res.pure in brute_force_ne(U1, U2)
     else:
-        assert res.profile == pareto_joint(U1, U2)[0]
+        assert res.status == "best_joint" and res.pure == pareto_joint(U1, U2)[0]
 
 
 def test_cooperative_nash_fallback_when_no_pure_equilibrium():
     U1 = np.array([[1.0, 0.0], [0.0, 1.0]])
     U2 = 1.0 - U1  # matching pennies between the two pursuers: no pure NE
     res = cooperative_nash(U1, U2, start=(0, 0), max_steps=20)
-    assert res.method == "best_joint" and res.search.profile is None
-    assert res.profile == (0, 0)  # all sums equal 1: first in row-major order
+    assert res.status == "best_joint" and res.iterations == 20
+    assert res.pure == (0, 0)  # all sums equal 1: first in row-major order
     coordination = np.array([[2.0, 0.0], [0.0, 1.0]])
     res = cooperative_nash(coordination, coordination, start=(1, 1))
-    assert res.method == "nash" and res.profile == (1, 1)  # started at an equilibrium
+    assert res.status == "nash" and res.pure == (1, 1)  # started at an equilibrium

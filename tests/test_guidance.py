@@ -8,12 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from mpctrack import find_formulation, load_formulation, registry, simulate
-from mpctrack.camera import Camera, relative_geometry
-from mpctrack.formulation import CameraConfig, PlannerSpec
-from mpctrack.models import DubinsAircraft
-from mpctrack.planners import guidance as gd
-from mpctrack.sim import _streams, make_planners
+from mpctrack import find_formulation, load_formulation, simulate
+from mpctrack.dynamics.camera import Camera, relative_geometry
+from mpctrack.dynamics.models import DubinsAircraft
+from mpctrack.planners.reactive import guidance as gd
+from mpctrack.problem import registry
+from mpctrack.problem.schema import CameraConfig, PlannerSpec
+from mpctrack.sim.loop import _streams, make_planners
 
 G = 9.81
 

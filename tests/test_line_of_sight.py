@@ -7,7 +7,7 @@ import shapely
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mpctrack.world import DiscOccluders, World
+from mpctrack.world.world import DiscOccluders, World
 
 BOUNDS = np.array([-500.0, -500.0, 500.0, 500.0])
 

@@ -31,7 +31,8 @@ import numpy as np
 import pytest
 import scenarios as sc
 
-from mpctrack import load_formulation, registry, simulate
+from mpctrack import load_formulation, simulate
+from mpctrack.problem import registry
 
 PLANNERS = list(registry.planners())
 MISSION_S = 4 * 3600.0
@@ -121,7 +122,7 @@ def test_memory_check_catches_a_leak(tmp_path, monkeypatch):
             kept.append((obs, np.ones(256)))  # the leak
             return self.planner.decide(obs)
 
-    from mpctrack import sim
+    from mpctrack.sim import loop as sim
 
     make = sim.make_planners
     monkeypatch.setattr(sim, "make_planners",

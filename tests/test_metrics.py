@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mpctrack.metrics import compute_metrics, rising_edges
+from mpctrack.sim.metrics import compute_metrics, rising_edges
 
 
 def test_hand_computed_log():

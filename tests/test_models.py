@@ -10,8 +10,8 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mpctrack.models import DubinsAircraft, DubinsCar, RoadVehicle, arc_step
-from mpctrack.xp import CASADI
+from mpctrack.dynamics.models import DubinsAircraft, DubinsCar, RoadVehicle, arc_step
+from mpctrack.dynamics.xp import CASADI
 
 
 def test_full_turn_at_bank_max_closes_on_rho_min_circle():

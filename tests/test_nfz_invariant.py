@@ -35,9 +35,10 @@ import scenarios as sc
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mpctrack import load_formulation, registry, simulate
-from mpctrack.config import ConfigValueError, FormulationError
-from mpctrack.models import arc_step, turn_rate
+from mpctrack import load_formulation, simulate
+from mpctrack.dynamics.models import arc_step, turn_rate
+from mpctrack.problem import registry
+from mpctrack.problem.config import ConfigValueError, FormulationError
 
 PLANNERS = list(registry.planners())
 

@@ -16,13 +16,14 @@ import numpy as np
 import pytest
 
 from mpctrack import load_formulation, simulate
-from mpctrack.costs import uav_stage_cost
-from mpctrack.formulation import PlannerSpec
-from mpctrack.planners.base import Observation
-from mpctrack.planners.ltv_mpc import LTVOptions
-from mpctrack.planners.nmpc import NMPCOptions, assign_slots, shift_plan
+from mpctrack.costs.thesis import uav_stage_cost
+from mpctrack.interfaces import Observation
+from mpctrack.planners.mpc.core import assign_slots, shift_plan
+from mpctrack.planners.mpc.ltv import LTVOptions
+from mpctrack.planners.mpc.nmpc import NMPCOptions
 from mpctrack.planners.search import bank_values
-from mpctrack.sim import _streams, make_planners
+from mpctrack.problem.schema import PlannerSpec
+from mpctrack.sim.loop import _streams, make_planners
 
 COST = "cost = { w_e = 1.0, w_o = 10.0, w_sh = 1.0, r_min = 20.0, r_max = 120.0, eps = 10.0 }"
 

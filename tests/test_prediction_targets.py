@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 import mpctrack
-from mpctrack.costs import Scene, TargetCostOptions, target_stage_cost
-from mpctrack.models import DubinsCar, arc_step
-from mpctrack.planners.base import Observation
-from mpctrack.prediction import (
+from mpctrack.costs.thesis import Scene, TargetCostOptions, target_stage_cost
+from mpctrack.dynamics.models import DubinsCar, arc_step
+from mpctrack.interfaces import Observation
+from mpctrack.sim.loop import make_target
+from mpctrack.targets.prediction import (
     LastSeen,
     OffroadGreedy,
     PredictionOptions,
@@ -22,7 +23,6 @@ from mpctrack.prediction import (
     stealthy_choice,
     target_greedy,
 )
-from mpctrack.sim import make_target
 
 # A crossroads at the origin: west arm 1 (where the target comes from), east 2, north 3,
 # south 4; the arms end in a square ring (5–8), so there is no dead end.

@@ -8,10 +8,10 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mpctrack.models import DubinsAircraft
-from mpctrack.planners.guidance import l1_bank_to_point
+from mpctrack.dynamics.models import DubinsAircraft
+from mpctrack.planners.reactive.guidance import l1_bank_to_point
 from mpctrack.planners.safety import NFZGuard
-from mpctrack.world import World
+from mpctrack.world.world import World
 
 
 @st.composite

@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 
 import mpctrack
-from mpctrack.costs import CostOptions, Scene, depth_weights, overlap_cost, uav_stage_cost
-from mpctrack.formulation import find_formulation
-from mpctrack.models import DubinsAircraft
-from mpctrack.planners.base import Observation
+from mpctrack.costs.thesis import CostOptions, Scene, depth_weights, overlap_cost, uav_stage_cost
+from mpctrack.dynamics.models import DubinsAircraft
+from mpctrack.interfaces import Observation
 from mpctrack.planners.search import (
     astar_search,
     bank_values,
@@ -20,6 +19,7 @@ from mpctrack.planners.search import (
     reach_heuristic,
     rollout,
 )
+from mpctrack.problem.load import find_formulation
 
 AC = DubinsAircraft(speed=15.0, altitude=50.0, bank_max=np.radians(35.0))
 
@@ -165,7 +165,7 @@ def test_hierarchical_follower_plans_apart_from_the_leader() -> None:
     """No-overlap (5.6.1): with the leader's plan as partner, UAV II's plan changes and
     its no-overlap cost drops; and a short team run never enters a NFZ."""
     form = mpctrack.load_formulation(find_formulation("ch5-team-2uav"))
-    from mpctrack.sim import make_planners
+    from mpctrack.sim.loop import make_planners
 
     rngs = [np.random.default_rng(i) for i in range(4)]
     (team, idx), = make_planners(form, form.planner_spec("hierarchical"), rngs)
@@ -199,7 +199,7 @@ def test_leader_random_runs() -> None:
 
 # ------------------------------------------------------------------ chapter-5 tables
 def test_ch5_tables_name_real_variants() -> None:
-    from mpctrack.reproduce import tables
+    from mpctrack.reproduce.spec import tables
 
     specs = [s for n, s in tables().items() if n.startswith(("table-5", "prelim-5"))]
     assert {s.name for s in specs} == {"prelim-5.5", "table-5.1", "table-5.2", "table-5.3",
@@ -216,7 +216,7 @@ def test_ch5_tables_name_real_variants() -> None:
 def test_table_5_4_as_printed_is_the_benefit_of_prediction() -> None:
     """Fed the thesis's own Tables 5.1–5.3, the derivation gives its printed Table 5.4
     (bar medium A*: 206.1 − 143.2 = 62.9, printed 64.9)."""
-    from mpctrack.tables import ch5
+    from mpctrack.reproduce import ch5
 
     means = {key: cell.thesis for key, cell in ch5._t54_cells().items()}
     for w, (g, a) in ch5.T54_PRINTED.items():

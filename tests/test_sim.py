@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from mpctrack import find_formulation, load_formulation, simulate
-from mpctrack.metrics import deterministic
-from mpctrack.planners.base import Decision, Observation
+from mpctrack.interfaces import Decision, Observation
+from mpctrack.sim.metrics import deterministic
 
 
 def test_same_seed_same_numbers_other_seed_differs():
@@ -21,8 +21,8 @@ def test_same_seed_same_numbers_other_seed_differs():
 
 def test_planner_sees_only_last_sighting(monkeypatch):
     """While the target is hidden the observation carries its last seen position."""
-    from mpctrack import registry
     from mpctrack.planners import baselines
+    from mpctrack.problem import registry
 
     seen: list[Observation] = []
 
@@ -52,7 +52,7 @@ def test_planner_sees_only_last_sighting(monkeypatch):
 
 def test_incursion_is_detected_between_ticks(monkeypatch):
     """A planner flying straight through a NFZ is counted, even at a coarse time step."""
-    from mpctrack import registry
+    from mpctrack.problem import registry
 
     class Straight:
         def decide(self, obs):

@@ -34,8 +34,10 @@ import osqp
 import pytest
 import scenarios as sc
 
-from mpctrack import load_formulation, registry, sim
-from mpctrack.config import FormulationError
+from mpctrack import load_formulation
+from mpctrack.problem import registry
+from mpctrack.problem.config import FormulationError
+from mpctrack.sim import loop as sim
 
 PLANNERS = list(registry.planners())
 MODES = ("exception", "iteration-limit", "nan")
@@ -249,7 +251,7 @@ def _check_faulted_run(kind: str, form, res, inj: Injector, mode: str) -> None:
 
 
 # Planners that let an injected fault escape: (kind, mode) → reason, xfail strict. Empty
-# since games/solvers.py turns any exception of highspy.Highs.run() into GameSolverError.
+# since games/solvers/ turns any exception of highspy.Highs.run() into GameSolverError.
 KNOWN_FAULT_BUGS: dict[tuple[str, str], str] = {}
 
 _PROBES: dict[str, tuple] = {}

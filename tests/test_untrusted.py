@@ -32,11 +32,12 @@ import numpy as np
 import pytest
 
 import mpctrack
-from mpctrack import load_formulation, registry, reproduce
+from mpctrack import load_formulation
 from mpctrack.cli import main
-from mpctrack.config import FormulationError
-from mpctrack.formulation import formulation_dir
-from mpctrack.results import LOG_FIELDS, RESULTS, iter_records, write_atomic
+from mpctrack.experiments.results import LOG_FIELDS, RESULTS, iter_records, write_atomic
+from mpctrack.problem import registry
+from mpctrack.problem.config import FormulationError
+from mpctrack.problem.load import formulation_dir
 
 PACKAGE = Path(mpctrack.__file__).parent
 ROOT = PACKAGE.parent
@@ -47,9 +48,8 @@ FORBIDDEN_MODULES = {"pickle", "cPickle", "_pickle", "marshal", "shelve", "dill"
 FORBIDDEN_ATTRS = {("os", "system"), ("os", "popen"), ("pd", "read_pickle"),
                    ("pandas", "read_pickle"), ("torch", "load"), ("yaml", "load"),
                    ("yaml", "unsafe_load"), ("yaml", "full_load")}
-# import_module is allowed where a package-internal, constant module list is imported
-IMPORT_MODULE_OK = {"registry.py": "PLANNER_MODULES / TARGET_MODULES",
-                    "reproduce.py": "TABLE_MODULES"}
+# import_module is never needed: plugins are found through entry points (registry.py)
+IMPORT_MODULE_OK: dict[str, str] = {}
 
 
 def _sources() -> list[Path]:
@@ -76,7 +76,7 @@ def _violations(path: Path, root: Path = PACKAGE) -> list[str]:
             if (base, f.attr) in FORBIDDEN_ATTRS:
                 out.append(f"{rel}:{node.lineno}: {base}.{f.attr}()")
             if f.attr == "import_module" and rel.name not in IMPORT_MODULE_OK:
-                out.append(f"{rel}:{node.lineno}: import_module() outside the registries")
+                out.append(f"{rel}:{node.lineno}: import_module()")
             if f.attr == "load" and base in ("np", "numpy"):
                 for kw in node.keywords:
                     if kw.arg == "allow_pickle" and not (isinstance(kw.value, ast.Constant)
@@ -109,9 +109,16 @@ def test_the_scan_would_catch_each_pattern(tmp_path):
     assert [int(v.split(":")[1]) for v in found] == [1, 2, 3, 4, 5, 6, 8, 10, 12], found
 
 
-def test_registries_import_only_package_modules():
-    mods = (*registry.PLANNER_MODULES, *registry.TARGET_MODULES, *reproduce.TABLE_MODULES)
-    assert mods and all(isinstance(m, str) and m.startswith("mpctrack.") for m in mods), mods
+def test_shipped_entry_points_name_only_package_modules():
+    """This distribution's own planners, targets and tables are found through entry points
+    that name modules of the package, and nothing else."""
+    from importlib import metadata
+
+    groups = (registry.PLANNER_GROUP, registry.TARGET_GROUP, registry.TABLE_GROUP)
+    eps = [ep for g in groups for ep in metadata.entry_points(group=g)
+           if ep.dist is not None and ep.dist.name == "mpctrack"]
+    assert {ep.group for ep in eps} == set(groups), eps
+    assert all(ep.value.startswith("mpctrack.") for ep in eps), eps
 
 
 def test_a_formulation_naming_a_module_never_imports_it(tmp_path, monkeypatch):

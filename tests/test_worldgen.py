@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from mpctrack import load_formulation
-from mpctrack.config import FormulationError
-from mpctrack.geometry import point_segment_distance
+from mpctrack.problem.config import FormulationError
+from mpctrack.world.geometry import point_segment_distance
 
 TEMPLATE = """
 thesis = "test"

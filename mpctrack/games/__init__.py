@@ -1,11 +1,8 @@
 """mpctrack games."""
 
 from mpctrack.games.solvers import (
-    CooperativeResult,
-    DoubleOracleResult,
+    GameSolution,
     GameSolverError,
-    MinimaxResult,
-    TabuResult,
     argmax,
     cooperative_nash,
     double_oracle,
@@ -25,11 +22,8 @@ from mpctrack.games.solvers import (
 )
 
 __all__ = [
-    "CooperativeResult",
-    "DoubleOracleResult",
+    "GameSolution",
     "GameSolverError",
-    "MinimaxResult",
-    "TabuResult",
     "argmax",
     "cooperative_nash",
     "double_oracle",

@@ -40,8 +40,8 @@ import numpy as np
 import shapely
 
 if TYPE_CHECKING:
-    from mpctrack.camera import Camera
-    from mpctrack.world import World
+    from mpctrack.dynamics.camera import Camera
+    from mpctrack.world.world import World
 
 LOS_CHUNK = 2_000_000  # segment × occluder pairs per line_of_sight call (memory bound)
 

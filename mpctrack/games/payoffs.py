@@ -44,12 +44,11 @@ compare it with.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from mpctrack.config import ConfigValueError
 from mpctrack.games.board import (
     Board,
     distance_map,
@@ -59,15 +58,12 @@ from mpctrack.games.board import (
     proximity_matrix,
     strategy_shadow,
 )
+from mpctrack.problem.config import ConfigValueError, option
 
 if TYPE_CHECKING:
-    from mpctrack.camera import Camera
+    from mpctrack.dynamics.camera import Camera
     from mpctrack.games.stealth import StealthMap
-    from mpctrack.world import World
-
-
-def _w(doc: str) -> dict:
-    return {"doc": doc, "ge": 0}
+    from mpctrack.world.world import World
 
 
 @dataclass(frozen=True)
@@ -77,13 +73,15 @@ class PursuerWeights:
     Defaults are a choice (the thesis gives only the rule w_nfz·w_P ≥ w_sh·w_E).
     """
 
-    w_shadow: float = field(default=10.0, metadata=_w("w_sh: evader in a shadow (6.2, 6.9)"))
-    w_evader: float = field(default=1.0, metadata=_w("w_E: evader map weight (6.2)"))
-    w_nfz: float = field(default=20.0, metadata=_w("w_nfz: pursuer over a NFZ (6.3, 6.8)"))
-    w_pursuer: float = field(default=1.0, metadata=_w("w_P: pursuer map weight (6.3)"))
-    w_prox: float = field(default=2.0, metadata=_w("w_prox: pursuer near the evader (6.4)"))
-    w_center: float = field(default=1.0, metadata=_w("w_c: pursuer near the board centre "
-                                                     "(6.5; 1 in the thesis)"))
+    w_shadow: float = option("w_sh: evader in a shadow (6.2, 6.9)", ge=0, default=10.0)
+    w_evader: float = option("w_E: evader map weight (6.2)", ge=0, default=1.0)
+    w_nfz: float = option("w_nfz: pursuer over a NFZ (6.3, 6.8)", ge=0, default=20.0)
+    w_pursuer: float = option("w_P: pursuer map weight (6.3)", ge=0, default=1.0)
+    w_prox: float = option("w_prox: pursuer near the evader (6.4)", ge=0, default=2.0)
+    w_center: float = option(
+        "w_c: pursuer near the board centre "
+        "(6.5; 1 in the thesis)",
+        ge=0, default=1.0)
 
     def __post_init__(self) -> None:
         if self.w_nfz * self.w_pursuer < self.w_shadow * self.w_evader:
@@ -98,15 +96,17 @@ class PursuerWeights:
 class EvaderWeights:
     """Weights of the evader's evaluation function (eq. 6.12–6.16); defaults a choice."""
 
-    e_shadow: float = field(default=10.0, metadata=_w("w_sh: being in a shadow (6.12)"))
-    e_evader: float = field(default=1.0, metadata=_w("w_E: evader map weight (6.12–6.13)"))
-    e_ground: float = field(default=100.0, metadata=_w("w_ground: a ground obstacle (6.13)"))
-    e_prox: float = field(default=2.0, metadata=_w("w_prox: being near a pursuer (6.14)"))
-    e_center: float = field(default=1.0, metadata=_w("w_c: near the centre (6.15)"))
-    e_anchor: Literal["arena", "board"] = field(default="arena", metadata={
-        "doc": "centre of 6.15: the closed arena's or the local board's"})
-    e_stealth: float = field(default=0.0, metadata=_w("indicator of stealthiness, 0…1 "
-                                                      "(6.8; 0 = the thesis's 6.16)"))
+    e_shadow: float = option("w_sh: being in a shadow (6.12)", ge=0, default=10.0)
+    e_evader: float = option("w_E: evader map weight (6.12–6.13)", ge=0, default=1.0)
+    e_ground: float = option("w_ground: a ground obstacle (6.13)", ge=0, default=100.0)
+    e_prox: float = option("w_prox: being near a pursuer (6.14)", ge=0, default=2.0)
+    e_center: float = option("w_c: near the centre (6.15)", ge=0, default=1.0)
+    e_anchor: Literal["arena", "board"] = option(
+        "centre of 6.15: the closed arena's or the local board's", default="arena")
+    e_stealth: float = option(
+        "indicator of stealthiness, 0…1 "
+        "(6.8; 0 = the thesis's 6.16)",
+        ge=0, default=0.0)
 
     def __post_init__(self) -> None:
         # our analogue of the 6.4.1 rule: no cell with a ground obstacle (where the evader

@@ -21,7 +21,7 @@ import numpy as np
 from mpctrack.games.board import Board, ground_map
 
 if TYPE_CHECKING:
-    from mpctrack.world import World
+    from mpctrack.world.world import World
 
 
 def shadow_length(d_eye: float, h_obs: float, h_eye: float) -> float:

@@ -1,5 +1,5 @@
-"""Decision makers. Every planner implements :class:`mpctrack.planners.base.Planner`."""
+"""Decision makers. Every planner implements :class:`mpctrack.interfaces.Planner`."""
 
-from mpctrack.planners.base import Context, Decision, Observation, Planner
+from mpctrack.interfaces import Context, Decision, Observation, Planner
 
 __all__ = ["Context", "Decision", "Observation", "Planner"]

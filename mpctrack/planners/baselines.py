@@ -11,39 +11,15 @@ Both pass their command through :class:`~mpctrack.planners.safety.NFZGuard`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from mpctrack.config import ConfigValueError
-from mpctrack.planners.base import Context, Decision, Observation
-from mpctrack.planners.guidance import l1_bank_to_point
-from mpctrack.planners.safety import NFZGuard
-from mpctrack.registry import register_planner
-
-
-@dataclass(frozen=True)
-class GuardOptions:
-    """NFZ guard settings shared by reactive planners."""
-
-    guard: bool = field(default=True, metadata={"doc": "filter commands through NFZGuard"})
-    guard_buffer: float = field(default=2.0, metadata={"doc": "guard clearance, m", "ge": 0})
-
-
-def make_guard(ctx: Context, opts: GuardOptions, uav: int | None = None) -> NFZGuard | None:
-    """The NFZ guard for one UAV of ``ctx`` (None when disabled)."""
-    if not opts.guard:
-        return None
-    k = ctx.uav if uav is None else uav
-    return NFZGuard(ctx.world, ctx.aircraft[k], ctx.decision_period, ctx.dt, opts.guard_buffer)
-
-
-def guarded(guard: NFZGuard | None, state: np.ndarray, bank: float) -> tuple[float, int]:
-    """Apply the guard if any: ``(bank, overrides)``."""
-    if guard is None:
-        return float(bank), 0
-    bank, overridden = guard.filter(state, bank)
-    return bank, int(overridden)
+from mpctrack.interfaces import Context, Decision, Observation
+from mpctrack.planners.reactive.guidance import l1_bank_to_point
+from mpctrack.planners.safety import GuardOptions, guarded, make_guard
+from mpctrack.problem.config import ConfigValueError, option
+from mpctrack.problem.registry import register_planner
 
 
 @dataclass(frozen=True)
@@ -77,14 +53,14 @@ def _target_aim(ctx: Context, opts: TargetAimOptions) -> TargetAim:
 class RandomArcsOptions(GuardOptions):
     """Options of ``random-arcs`` (thesis 6.9 test case); defaults are a choice."""
 
-    arc_min_s: float = field(default=5.0, metadata={"doc": "shortest arc, s", "gt": 0})
-    arc_max_s: float = field(default=20.0, metadata={"doc": "longest arc, s", "gt": 0})
-    bank_min_frac: float = field(default=0.2, metadata={"doc": "least |bank| / φmax",
-                                                         "ge": 0, "le": 1})
-    straight_prob: float = field(default=0.2, metadata={"doc": "chance of a straight leg",
-                                                         "ge": 0, "le": 1})
-    edge_margin: float = field(default=50.0, metadata={"doc": "turn back this far inside the "
-                                                               "area, m", "ge": 0})
+    arc_min_s: float = option("shortest arc, s", gt=0, default=5.0)
+    arc_max_s: float = option("longest arc, s", gt=0, default=20.0)
+    bank_min_frac: float = option("least |bank| / φmax", ge=0, le=1, default=0.2)
+    straight_prob: float = option("chance of a straight leg", ge=0, le=1, default=0.2)
+    edge_margin: float = option(
+        "turn back this far inside the "
+        "area, m",
+        ge=0, default=50.0)
 
     def __post_init__(self) -> None:
         if self.arc_min_s > self.arc_max_s:

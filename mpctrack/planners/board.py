@@ -50,12 +50,11 @@ and for two pursuers (``multi_uav``, thesis 6.6), on the team payoff V_team (6.7
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 
-from mpctrack.config import ConfigValueError
 from mpctrack.games import (
     GameSolverError,
     cooperative_nash,
@@ -88,10 +87,11 @@ from mpctrack.games.payoffs import (
     pursuer_matrix,
     team_matrix,
 )
-from mpctrack.planners.base import Context, Decision, Observation
-from mpctrack.planners.baselines import GuardOptions, guarded, make_guard
-from mpctrack.planners.guidance import l1_bank_to_point
-from mpctrack.registry import register_planner
+from mpctrack.interfaces import Context, Decision, Observation
+from mpctrack.planners.reactive.guidance import l1_bank_to_point
+from mpctrack.planners.safety import GuardOptions, guarded, make_guard
+from mpctrack.problem.config import ConfigValueError, option
+from mpctrack.problem.registry import register_planner
 
 SHADOW_CACHE = 64  # boards whose strategy shadow matrix a planner keeps
 
@@ -101,32 +101,37 @@ class BoardOptions(GuardOptions, PursuerWeights, EvaderWeights):
     """Options of the board-game planners (thesis 6.2–6.7). The evader weights are the
     pursuer's model of the evader's payoff (used by minimax and Nash)."""
 
-    cell_size: float = field(default=5.0, metadata={"doc": "cell side, m (6.9.2: about 5 m)",
-                                                    "gt": 0})
-    cells: int = field(default=10, metadata={"doc": "cells per board side (10×10 = 100 cells, "
-                                                    "Fig. 6.16)", "ge": 2, "le": 60})
-    orbit_radius: float | None = field(default=None, metadata={
-        "doc": "strategy realised as an orbit of this radius, m (default 1.25·ρ_min; 0 = "
-               "point observer over the cell)", "ge": 0})
-    orbit_samples: int = field(default=6, metadata={"doc": "observers per orbit in the "
-                                                           "shadow matrix", "ge": 1, "le": 64})
-    replan_s: float = field(default=1.0, metadata={"doc": "game decision period, s (choice)",
-                                                   "gt": 0})
-    lookahead: float = field(default=15.0, metadata={"doc": "L1 aim distance along the A* "
-                                                            "route, m", "gt": 0})
-    camera_shadow: bool = field(default=True, metadata={
-        "doc": "restrict the shadow maps by the camera's capture zone (Fig. 6.5)"})
-    nash_fallback: Literal["epsilon", "minimax", "utility"] = field(default="epsilon", metadata={
-        "doc": "board-nash: rule when no pure equilibrium is found — the least-regret pure "
-               "profile (ε-equilibrium), one-ply minimax or utility max"})
-    tabu_steps: int | None = field(default=None, metadata={
-        "doc": "board-nash / coop-nash: tabu step budget (default 10·(m+n))", "ge": 1})
-    tabu_evals: int | None = field(default=None, metadata={
-        "doc": "board-nash / coop-nash: payoff evaluation budget (default none)", "ge": 1})
-    mixed_solver: Literal["double-oracle", "lp"] = field(default="double-oracle", metadata={
-        "doc": "board-mixed: double oracle (HiGHS) or one cvxpy LP"})
-    depth: int = field(default=2, metadata={"doc": "board-local-minimax: plies", "ge": 1,
-                                            "le": 6})
+    cell_size: float = option("cell side, m (6.9.2: about 5 m)", gt=0, default=5.0)
+    cells: int = option(
+        "cells per board side (10×10 = 100 cells, "
+        "Fig. 6.16)",
+        ge=2, le=60, default=10)
+    orbit_radius: float | None = option(
+        "strategy realised as an orbit of this radius, m (default 1.25·ρ_min; 0 = "
+        "point observer over the cell)",
+        ge=0, default=None)
+    orbit_samples: int = option(
+        "observers per orbit in the "
+        "shadow matrix",
+        ge=1, le=64, default=6)
+    replan_s: float = option("game decision period, s (choice)", gt=0, default=1.0)
+    lookahead: float = option(
+        "L1 aim distance along the A* "
+        "route, m",
+        gt=0, default=15.0)
+    camera_shadow: bool = option(
+        "restrict the shadow maps by the camera's capture zone (Fig. 6.5)", default=True)
+    nash_fallback: Literal["epsilon", "minimax", "utility"] = option(
+        "board-nash: rule when no pure equilibrium is found — the least-regret pure "
+        "profile (ε-equilibrium), one-ply minimax or utility max",
+        default="epsilon")
+    tabu_steps: int | None = option(
+        "board-nash / coop-nash: tabu step budget (default 10·(m+n))", ge=1, default=None)
+    tabu_evals: int | None = option(
+        "board-nash / coop-nash: payoff evaluation budget (default none)", ge=1, default=None)
+    mixed_solver: Literal["double-oracle", "lp"] = option(
+        "board-mixed: double oracle (HiGHS) or one cvxpy LP", default="double-oracle")
+    depth: int = option("board-local-minimax: plies", ge=1, le=6, default=2)
 
     def __post_init__(self) -> None:
         PursuerWeights.__post_init__(self)
@@ -330,15 +335,15 @@ class BoardPlanner:
             passable = self.model.passable(game.board)
             res = local_minimax(lambda p, e: A[p, e], i_now, j_now,
                                 lambda c: game.board.neighbours(c, passable), self.opts.depth)
-            info.update(status="local-minimax", cost=res.value, iterations=res.nodes)
-            return int(res.move), info
+            info.update(status="local-minimax", cost=res.values[0], iterations=res.iterations)
+            return int(res.pure[0]), info
         B = evader_matrix(game, self.opts)
         if rule == "nash":
             res = tabu_search(A, B, start=(i_now, j_now), rng=self.rng,
                               max_steps=self.opts.tabu_steps, max_evals=self.opts.tabu_evals)
-            info["iterations"] = res.steps
-            if res.profile is not None:
-                i, j = res.profile
+            info["iterations"] = res.iterations
+            if res.pure is not None:
+                i, j = res.pure
                 info.update(status="nash", cost=float(A[i, j]))
                 return int(i), info
             info.update(status=f"nash-fallback-{self.opts.nash_fallback}", fallbacks=1)
@@ -432,9 +437,9 @@ class TeamBoardPlanner:
         if rule == "coop-nash":
             res = cooperative_nash(T, T, start=starts, rng=self.rng, max_steps=o.tabu_steps,
                                    max_evals=o.tabu_evals)
-            info.update(status=res.method, iterations=res.search.steps,
-                        fallbacks=int(res.method != "nash"))
-            pair = res.profile
+            info.update(status=res.status, iterations=res.iterations,
+                        fallbacks=int(res.status != "nash"))
+            pair = res.pure
         elif rule == "pareto":
             U = pursuer_matrix(game, o)[:, j_now]
             pair, _ = pareto_joint(np.repeat(U[:, None], m, 1), np.repeat(U[None, :], m, 0))

@@ -10,20 +10,29 @@ a run that starts with a clear escape circle keeps one forever (recursive feasib
 whatever the planner asks for. When the planner's command fails the check, the guard
 picks the admissible bank closest to it and counts an override.
 
-Rollouts use the shared :class:`~mpctrack.models.DubinsAircraft` model (exact arcs); the
+Rollouts use the shared :class:`~mpctrack.dynamics.models.DubinsAircraft` model (exact arcs); the
 clearance is checked at sample points, and the bound is tightened by half the sample
 spacing, so that a sampled clearance ≥ ``buffer + spacing/2`` proves a true clearance
 ≥ ``buffer`` between samples.
+
+Planners put the guard in front of their command with :class:`GuardOptions` (their options
+inherit it), :func:`make_guard` and :func:`guarded`.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mpctrack.models import DubinsAircraft
-from mpctrack.world import World
+from mpctrack.dynamics.models import DubinsAircraft
+from mpctrack.problem.config import option
+from mpctrack.world.world import World
+
+if TYPE_CHECKING:
+    from mpctrack.interfaces import Context
 
 
 class NFZGuard:
@@ -86,3 +95,27 @@ class NFZGuard:
             k = int(ok[0])
             return float(banks[k]), k != 0
         return float(banks[int(np.argmax(clear))]), True
+
+
+@dataclass(frozen=True)
+class GuardOptions:
+    """NFZ guard settings shared by reactive planners."""
+
+    guard: bool = option("filter commands through NFZGuard", default=True)
+    guard_buffer: float = option("guard clearance, m", ge=0, default=2.0)
+
+
+def make_guard(ctx: Context, opts: GuardOptions, uav: int | None = None) -> NFZGuard | None:
+    """The NFZ guard for one UAV of ``ctx`` (None when disabled)."""
+    if not opts.guard:
+        return None
+    k = ctx.uav if uav is None else uav
+    return NFZGuard(ctx.world, ctx.aircraft[k], ctx.decision_period, ctx.dt, opts.guard_buffer)
+
+
+def guarded(guard: NFZGuard | None, state: np.ndarray, bank: float) -> tuple[float, int]:
+    """Apply the guard if any: ``(bank, overrides)``."""
+    if guard is None:
+        return float(bank), 0
+    bank, overridden = guard.filter(state, bank)
+    return bank, int(overridden)

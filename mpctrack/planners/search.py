@@ -1,9 +1,9 @@
 """Predictive search planners of thesis 5.4.1: greedy and A* over bank-angle sequences.
 
 Both optimise the path cost J_p = Σ_i w_i J_i^d (eq. 5.7, 5.8, 5.11–5.12, from
-:mod:`mpctrack.costs`) over a horizon of N steps of δT, against the target positions a
-predictor expects (:mod:`mpctrack.prediction`, option ``predictor``), with the shared
-:class:`~mpctrack.models.DubinsAircraft` model. The first command of the best path passes
+:mod:`mpctrack.costs.thesis`) over a horizon of N steps of δT, against the target positions a
+predictor expects (:mod:`mpctrack.targets.prediction`, option ``predictor``), with the shared
+:class:`~mpctrack.dynamics.models.DubinsAircraft` model. The first command of the best path passes
 through the NFZ guard (overrides counted) and is flown for one decision period; then the
 search starts again (receding horizon).
 
@@ -14,35 +14,33 @@ search starts again (receding horizon).
   admissible heuristic.
 
 Each planner also offers ``plan(obs, partners)`` returning the whole :class:`Plan`, which
-:mod:`mpctrack.teams` uses to coordinate two UAVs (5.6).
+:mod:`mpctrack.planners.teams` uses to coordinate two UAVs (5.6).
 """
 
 from __future__ import annotations
 
 import heapq
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from mpctrack.costs import CostOptions, Scene, depth_weights, overlap_cost, uav_stage_cost
-from mpctrack.models import arc_step, turn_rate
-from mpctrack.planners.base import Decision, Observation
-from mpctrack.planners.baselines import GuardOptions, guarded, make_guard
-from mpctrack.prediction import PredictionOptions, PredictorName, make_predictor
-from mpctrack.registry import register_planner
-from mpctrack.xp import wrap_angle
+from mpctrack.costs.thesis import CostOptions, Scene, depth_weights, overlap_cost, uav_stage_cost
+from mpctrack.dynamics.models import arc_step, turn_rate
+from mpctrack.dynamics.xp import wrap_angle
+from mpctrack.interfaces import Decision, Observation
+from mpctrack.planners.safety import GuardOptions, guarded, make_guard
+from mpctrack.problem.config import option
+from mpctrack.problem.registry import register_planner
+from mpctrack.targets.prediction import PredictionOptions, PredictorName, make_predictor
 
 if TYPE_CHECKING:
-    from mpctrack.models import DubinsAircraft
-    from mpctrack.planners.base import Context
+    from mpctrack.dynamics.models import DubinsAircraft
+    from mpctrack.interfaces import Context
 
 StageFn = Callable[[np.ndarray, Any], np.ndarray]  # (states (..., 4), depth index) → J_i
 
-
-def _m(doc: str, **kw: Any) -> dict[str, Any]:
-    return {"doc": doc, **kw}
 
 
 # ------------------------------------------------------------------------- options
@@ -50,39 +48,37 @@ def _m(doc: str, **kw: Any) -> dict[str, Any]:
 class SearchOptions(GuardOptions):
     """What greedy and A* share (thesis 5.4.1); defaults are our choices."""
 
-    horizon: int = field(default=6, metadata=_m("N, steps in the horizon", ge=1, le=50))
-    step_s: float = field(default=2.0, metadata=_m("δT, time each bank is held, s", gt=0))
-    predictor: PredictorName = field(default="none", metadata=_m(
-        "none | road-midpoint | road-path (ours) | offroad-greedy (5.4.2)"))
-    prediction: PredictionOptions = field(default_factory=PredictionOptions, metadata=_m(
-        "predictor settings"))
-    cost: CostOptions = field(default_factory=CostOptions, metadata=_m(
-        "J_i^d weights (eq. 5.7)"))
-    w_ov: float = field(default=0.0, metadata=_m(
-        "weight of the no-overlap term against partner plans (5.6; teams only)", ge=0))
+    horizon: int = option("N, steps in the horizon", ge=1, le=50, default=6)
+    step_s: float = option("δT, time each bank is held, s", gt=0, default=2.0)
+    predictor: PredictorName = option(
+        "none | road-midpoint | road-path (ours) | offroad-greedy (5.4.2)", default="none")
+    prediction: PredictionOptions = option("predictor settings", default_factory=PredictionOptions)
+    cost: CostOptions = option("J_i^d weights (eq. 5.7)", default_factory=CostOptions)
+    w_ov: float = option(
+        "weight of the no-overlap term against partner plans (5.6; teams only)", ge=0, default=0.0)
 
 
 @dataclass(frozen=True)
 class GreedyOptions(SearchOptions):
     """Options of ``greedy`` (thesis 5.5.1: "around 40" bank values)."""
 
-    bank_values: int = field(default=41, metadata=_m("D, bank values in [−φmax, φmax]",
-                                                     ge=1, le=1001))
+    bank_values: int = option("D, bank values in [−φmax, φmax]", ge=1, le=1001, default=41)
 
 
 @dataclass(frozen=True)
 class AStarOptions(SearchOptions):
     """Options of ``astar`` (thesis 5.5.1: branching "cropped to 6")."""
 
-    branching: int = field(default=6, metadata=_m("b, bank values per node", ge=1, le=101))
-    heuristic: Literal["reach", "zero"] = field(default="reach", metadata=_m(
-        "reach: admissible reachable-disc bound | zero: uniform-cost search"))
-    max_expansions: int = field(default=20000, metadata=_m(
+    branching: int = option("b, bank values per node", ge=1, le=101, default=6)
+    heuristic: Literal["reach", "zero"] = option(
+        "reach: admissible reachable-disc bound | zero: uniform-cost search", default="reach")
+    max_expansions: int = option(
         "node budget; when hit the best complete path found is flown (counted as a "
-        "fallback)", ge=1))
-    batch: int = field(default=16, metadata=_m(
-        "open nodes expanded per vectorised pass (1 = textbook A*; same optimum)", ge=1,
-        le=4096))
+        "fallback)",
+        ge=1, default=20000)
+    batch: int = option(
+        "open nodes expanded per vectorised pass (1 = textbook A*; same optimum)", ge=1, le=4096,
+        default=16)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,1 @@
+"""The shipped formulations (TOML package data; ``mpctrack list`` shows them)."""

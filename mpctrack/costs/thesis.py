@@ -1,0 +1,423 @@
+"""The evaluation functions of thesis chapter 5, written once over an array namespace.
+
+Every term takes plain components (``x``, ``y``, ``ψ`` of the UAV, ``tx``, ``ty`` of the
+target, …) and an ``xp`` namespace (:mod:`mpctrack.dynamics.xp`): with ``NP`` they evaluate numpy
+arrays of any shape (greedy and A* cost all candidate paths at once); with ``CASADI`` they
+build CasADi expressions of scalar or column-vector symbols (NMPC). Obstacle data — NFZ
+and occluder centres and radii — are numpy constants in both cases.
+
+UAV side (5.3.1), per configuration:
+
+* :func:`nfz_cost` — J_o, eq. (5.1): Σ max(R_cr + R_i − d_i, 0)²;
+* :func:`range_cost` — J_e, eq. (5.2a–c): max(κ, λ), κ = max(d − R_max + ε, 0),
+  λ = max(R_min − d, 0);
+* :func:`shadow_cost` — J_sh^d, eq. (5.5) with the shadow centres of eq. (5.3–5.4)
+  (:func:`mpctrack.world.geometry.shadow_centre`): Σ max(R_sh − d_i^sh, 0)²;
+* :func:`fov_cost` — J_f, eq. (5.6);
+* :func:`uav_stage_cost` — J_i^d, eq. (5.7), the weighted sum;
+* :func:`depth_weights` / :func:`path_cost` — eq. (5.8), (5.11–5.12): J_p = Σ w_i J_i with
+  w_1 = 1, w_i = α·w_{i−1};
+* :func:`overlap_cost` — the no-overlap principle of two-UAV tracking (5.6.1, no equation
+  number in the thesis).
+
+Target side (5.4.3), for the off-road evader and its prediction:
+
+* :func:`ground_obstacle_cost` — J_go, eq. (5.14);
+* :func:`shadow_attraction_cost` — J_sh^t, eq. (5.15);
+* :func:`inertia_cost` — J_in, eq. (5.16);
+* :func:`bounds_cost` — keeps the evader inside the world (our addition, a choice: the
+  thesis's evader was "obliged to stay within a virtual area", Fig. 5.13);
+* :func:`target_stage_cost` — J_i^t, eq. (5.9).
+
+Non-smooth hinges. max(z, 0)² (eq. 5.1, 5.5, 5.14, 5.15) is C¹ already; the linear hinges
+of eq. (5.2) are not. ``smooth_m`` > 0 replaces every hinge max(z, 0) by the smooth
+stand-in ½(z + √(z² + μ²)) (μ = ``smooth_m``, metres; error ≤ μ/2, vanishing as μ → 0),
+and max(κ, λ) of eq. (5.2c) by κ + λ (equal to it whenever R_min < R_max − ε, since κ and λ
+are then never positive together). It needs only ``sqrt``, so both namespaces share it.
+The smoothing is for gradient-based planners only (NMPC); the search planners use the
+exact terms by default, and the simulator always scores exact geometry.
+
+:class:`Scene` carries the obstacles from a :class:`~mpctrack.world.world.World` and can drop
+those that cannot contribute near a decision (:meth:`Scene.near`), without changing any
+cost value.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any, Literal
+
+import casadi
+import numpy as np
+
+from mpctrack.dynamics.xp import NP, Namespace, wrap_angle
+from mpctrack.problem.config import ConfigValueError, option
+from mpctrack.world.geometry import shadow_centre
+
+if TYPE_CHECKING:
+    from mpctrack.world.world import World
+
+__all__ = [
+    "CostOptions",
+    "Scene",
+    "TargetCostOptions",
+    "bounds_cost",
+    "depth_weights",
+    "fov_cost",
+    "ground_obstacle_cost",
+    "hinge",
+    "inertia_cost",
+    "nfz_cost",
+    "overlap_cost",
+    "path_cost",
+    "range_cost",
+    "shadow_attraction_cost",
+    "shadow_cost",
+    "target_stage_cost",
+    "uav_stage_cost",
+]
+
+
+
+# ----------------------------------------------------------------------------- options
+@dataclass(frozen=True)
+class CostOptions:
+    """Weights and parameters of the UAV configuration cost J_i^d (eq. 5.7, 5.11–5.12).
+
+    The thesis gives none of the weights; the defaults are our choices (NFZ avoidance
+    first, thesis 5.3.2: "higher priorities in some mission criteria … i.e. NFZ
+    avoidance"). Formulations set them explicitly. Units: J_e is in metres, J_o and J_sh
+    in square metres, J_f is dimensionless.
+    """
+
+    w_e: float = option("w_e, weight of the range term J_e", ge=0, default=1.0)
+    w_o: float = option("w_o, weight of the NFZ term J_o", ge=0, default=10.0)
+    w_sh: float = option("w_sh, weight of the shadow term J_sh^d", ge=0, default=1.0)
+    w_f: float = option(
+        "w_f, weight of the FOV term J_f (0 for a "
+        "full-FOV camera)",
+        ge=0, default=0.0)
+    r_min: float = option("R_min of eq. 5.2b, m", ge=0, default=30.0)
+    r_max: float = option("R_max of eq. 5.2a, m", gt=0, default=150.0)
+    eps: float = option("ε of eq. 5.2a, m", ge=0, default=10.0)
+    r_cr: float | None = option(
+        "R_cr of eq. 5.1, m (default: world.nfz_margin)", ge=0, default=None)
+    r_sh: float = option("R_sh, shadow radius of eq. 5.5, m", gt=0, default=25.0)
+    c1: float = option("c1 of eq. 5.3–5.4 (thesis: 3)", gt=0, default=3.0)
+    alpha: float = option("α of eq. 5.12, depth discount (1 = none)", ge=0, le=1, default=1.0)
+    fov_form: Literal["thesis", "one-sided"] = option(
+        "J_f form: thesis sin²(η−α) | one-sided sin²((η−α)/2)", default="thesis")
+    smooth_m: float = option(
+        "μ of the smooth hinge stand-in, m (0 = exact max(·,0))", ge=0, default=0.0)
+
+    def __post_init__(self) -> None:
+        if self.r_min >= self.r_max - self.eps:
+            raise ConfigValueError("r_min", "must be < r_max − eps (eq. 5.2: the band where "
+                                            "J_e = 0 would be empty)")
+
+
+@dataclass(frozen=True)
+class TargetCostOptions:
+    """Weights and parameters of the off-road target cost J_i^t (eq. 5.9, 5.14–5.16).
+
+    Defaults are our choices (the thesis gives no weights).
+    """
+
+    w_in: float = option("w_in, weight of direction inertia J_in", ge=0, default=100.0)
+    w_go: float = option("w_go, weight of ground obstacles J_go", ge=0, default=10.0)
+    w_sh: float = option("w_sh, weight of shadow attraction J_sh^t", ge=0, default=1.0)
+    w_b: float = option("weight of the world-bounds term (ours)", ge=0, default=10.0)
+    r_cr: float = option(
+        "R_cr of eq. 5.14: clearance kept from "
+        "ground obstacles, m",
+        ge=0, default=3.0)
+    r_sh: float = option("R_sh of eq. 5.15, m", ge=0, default=10.0)
+    c1: float = option("c1 of eq. 5.3–5.4", gt=0, default=3.0)
+    bounds_margin: float = option(
+        "the bounds term starts this far inside world.bounds, m", ge=0, default=50.0)
+    smooth_m: float = option("μ of the smooth hinge, m (0 = exact)", ge=0, default=0.0)
+
+
+# ------------------------------------------------------------------------------- scene
+def _empty2() -> np.ndarray:
+    return np.zeros((0, 2))
+
+
+def _empty1() -> np.ndarray:
+    return np.zeros(0)
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """The obstacles the costs see, as discs (numpy constants in both namespaces).
+
+    ``nfz_*``: no-fly zones (J_o); ``occ_*``: visibility occluders, whose centres cast the
+    approximate shadows of eq. (5.3–5.5) and which are the target's ground obstacles
+    (eq. 5.14); ``bounds``: world rectangle; ``nfz_margin``: the world's R_cr.
+    """
+
+    nfz_centers: np.ndarray = field(default_factory=_empty2)
+    nfz_radii: np.ndarray = field(default_factory=_empty1)
+    occ_centers: np.ndarray = field(default_factory=_empty2)
+    occ_radii: np.ndarray = field(default_factory=_empty1)
+    bounds: np.ndarray = field(default_factory=lambda: np.array([-np.inf, -np.inf,
+                                                                 np.inf, np.inf]))
+    nfz_margin: float = 0.0
+
+    @classmethod
+    def from_world(cls, world: World) -> Scene:
+        """NFZs and occluders of ``world`` as discs (polygons by their bounding circle)."""
+        nc, nr = world.nfz_discs()
+        oc, orad, _ = world.occluder_discs()
+        return cls(np.asarray(nc, float).reshape(-1, 2), np.asarray(nr, float),
+                   np.asarray(oc, float).reshape(-1, 2), np.asarray(orad, float),
+                   np.asarray(world.bounds, float), float(world.nfz_margin))
+
+    def near(self, uav_xy: np.ndarray, reach: float, target_xy: np.ndarray, r_cr: float,
+             r_sh: float, c1: float) -> Scene:
+        """The sub-scene that can contribute to J_o and J_sh^d for a UAV within ``reach`` of
+        ``uav_xy`` and target positions ``target_xy`` (k, 2).
+
+        Exact, not approximate: a NFZ farther than R_cr + R_i + reach contributes 0 to
+        eq. (5.1); a shadow centre moves by |Δp|/c1 when the UAV moves by Δp (eq. 5.4), so
+        an occluder with |o − t| − (|o − p| + reach)/c1 ≥ R_sh for every target position t
+        contributes 0 to eq. (5.5).
+        """
+        p = np.asarray(uav_xy, float).reshape(2)
+        t = np.asarray(target_xy, float).reshape(-1, 2)
+        keep_nfz = np.linalg.norm(self.nfz_centers - p, axis=1) < r_cr + self.nfz_radii + reach
+        if len(self.occ_radii):
+            d_ot = np.linalg.norm(self.occ_centers[:, None] - t[None], axis=2).min(axis=1)
+            d_op = np.linalg.norm(self.occ_centers - p, axis=1)
+            keep_occ = d_ot - (d_op + reach) / c1 < r_sh
+        else:
+            keep_occ = np.zeros(0, bool)
+        return replace(self, nfz_centers=self.nfz_centers[keep_nfz],
+                       nfz_radii=self.nfz_radii[keep_nfz],
+                       occ_centers=self.occ_centers[keep_occ], occ_radii=self.occ_radii[keep_occ])
+
+
+# ----------------------------------------------------------------- namespace plumbing
+def _grid(values: list[Any], consts: list[np.ndarray], xp: Namespace) -> list[Any]:
+    """Broadcast expressions ``values`` (...) against obstacle constants ``consts`` (k,).
+
+    Returns the values then the constants, each on the (..., k) grid (numpy) or as an
+    (r × k) matrix (CasADi: scalars and (r × 1) columns; CasADi broadcasts scalars only).
+    """
+    if xp.name == "numpy":
+        arrs = np.broadcast_arrays(*[np.asarray(v, float) for v in values])
+        k = len(consts[0])
+        return [a[..., None] + np.zeros(k) for a in arrs] + \
+            [np.broadcast_to(c, arrs[0].shape + (k,)) for c in consts]
+    vals = [v if isinstance(v, casadi.SX | casadi.MX | casadi.DM) else casadi.DM(float(v))
+            for v in values]
+    rows = max(v.shape[0] for v in vals)
+    k = len(consts[0])
+    out = [casadi.repmat(v, rows // v.shape[0], k) for v in vals]
+    return out + [casadi.repmat(casadi.DM(c).T, rows, 1) for c in consts]
+
+
+def _sum_pairs(m: Any, xp: Namespace) -> Any:
+    """Sum over the obstacle axis made by :func:`_grid`."""
+    if xp.name == "numpy":
+        return np.sum(m, axis=-1)
+    return casadi.sum2(m)
+
+
+def _min_pairs(m: Any, xp: Namespace) -> Any:
+    """Minimum over the obstacle axis made by :func:`_grid`."""
+    if xp.name == "numpy":
+        return np.min(m, axis=-1)
+    return casadi.vertcat(*[casadi.mmin(m[i, :]) for i in range(m.shape[0])])
+
+
+def _shadow_distances(x: Any, y: Any, tx: Any, ty: Any, occ_centers: np.ndarray, c1: float,
+                      xp: Namespace) -> Any:
+    """Distance from the target to each shadow centre cast from the UAV (eq. 5.3–5.4)."""
+    gx, gy, gtx, gty, ox, oy = _grid([x, y, tx, ty], [occ_centers[:, 0], occ_centers[:, 1]],
+                                     xp)
+    sx, sy = shadow_centre(gx, gy, ox, oy, c1, xp)
+    return distance(gtx - sx, gty - sy, xp)
+
+
+# Distances are floored at 1 µm, √(Δx² + Δy² + DIST_FLOOR²): √ has an infinite derivative
+# at 0, which a gradient-based solver (NMPC) meets whenever a path runs through a point
+# exactly; the values change by less than 1e-6 m.
+DIST_FLOOR = 1e-6
+
+
+def distance(dx: Any, dy: Any, xp: Namespace = NP) -> Any:
+    """√(Δx² + Δy²), differentiable everywhere (floored at ``DIST_FLOOR``)."""
+    return xp.sqrt(dx * dx + dy * dy + DIST_FLOOR * DIST_FLOOR)
+
+
+def _zero_like(a: Any, xp: Namespace) -> Any:
+    return 0.0 * a
+
+
+def hinge(z: Any, smooth_m: float = 0.0, xp: Namespace = NP) -> Any:
+    """max(z, 0); with ``smooth_m`` = μ > 0 the smooth stand-in ½(z + √(z² + μ²))."""
+    if smooth_m > 0:
+        return 0.5 * (z + xp.sqrt(z * z + smooth_m * smooth_m))
+    return xp.fmax(z, 0.0)
+
+
+# ----------------------------------------------------------------------- UAV terms
+def nfz_cost(x: Any, y: Any, centers: np.ndarray, radii: np.ndarray, r_cr: float,
+             smooth_m: float = 0.0, xp: Namespace = NP) -> Any:
+    """J_o = Σ_i max(R_cr + R_i − d_i, 0)², eq. (5.1); d_i the UAV–NFZ-centre distance."""
+    if len(radii) == 0:
+        return _zero_like(x, xp)
+    gx, gy, cx, cy, rad = _grid([x, y], [centers[:, 0], centers[:, 1], r_cr + radii], xp)
+    d = distance(gx - cx, gy - cy, xp)
+    pen = hinge(rad - d, smooth_m, xp)
+    return _sum_pairs(pen * pen, xp)
+
+
+def range_cost(x: Any, y: Any, tx: Any, ty: Any, r_min: float, r_max: float, eps: float,
+               smooth_m: float = 0.0, xp: Namespace = NP) -> Any:
+    """J_e = max(κ, λ), κ = max(d − R_max + ε, 0), λ = max(R_min − d, 0), eq. (5.2a–c)."""
+    d = distance(tx - x, ty - y, xp)
+    kappa = hinge(d - r_max + eps, smooth_m, xp)
+    lam = hinge(r_min - d, smooth_m, xp)
+    return kappa + lam if smooth_m > 0 else xp.fmax(kappa, lam)
+
+
+def shadow_cost(x: Any, y: Any, tx: Any, ty: Any, occ_centers: np.ndarray, r_sh: float,
+                c1: float = 3.0, smooth_m: float = 0.0, xp: Namespace = NP) -> Any:
+    """J_sh^d = Σ_i max(R_sh − d_i^sh, 0)², eq. (5.5).
+
+    d_i^sh is the distance between the target and the centre of occluder i's shadow as
+    seen from the UAV, x_s = (c1+1)/c1·x_o − x_p/c1 (eq. 5.4).
+    """
+    if len(occ_centers) == 0:
+        return _zero_like(x, xp)
+    d = _shadow_distances(x, y, tx, ty, occ_centers, c1, xp)
+    pen = hinge(r_sh - d, smooth_m, xp)
+    return _sum_pairs(pen * pen, xp)
+
+
+def fov_cost(x: Any, y: Any, psi: Any, tx: Any, ty: Any, pan: float = 0.0,
+             form: str = "thesis", xp: Namespace = NP) -> Any:
+    """J_f, eq. (5.6): zero when the target lies on the camera's horizontal axis.
+
+    With η the target bearing from the nose and α the camera pan, the thesis writes
+    J_f = cos² θ_f for a sideways camera, θ_f measured from the nose: that is
+    sin²(η − α) with α = ±90°, the form used here for any pan (``form="thesis"``). It is
+    also zero with the target straight *opposite* the axis; ``form="one-sided"`` uses
+    sin²((η − α)/2) = (1 − cos(η − α))/2, zero only on the axis. Computed from
+    cos(η − α) = (Δx cos(ψ+α) + Δy sin(ψ+α))/d, smooth except at d = 0.
+    """
+    dx, dy = tx - x, ty - y
+    d = distance(dx, dy, xp)
+    cos_err = (dx * xp.cos(psi + pan) + dy * xp.sin(psi + pan)) / d
+    if form == "one-sided":
+        return 0.5 * (1.0 - cos_err)
+    return 1.0 - cos_err * cos_err
+
+
+def uav_stage_cost(x: Any, y: Any, psi: Any, tx: Any, ty: Any, scene: Scene,
+                   opts: CostOptions, pan: float = 0.0, xp: Namespace = NP) -> Any:
+    """J_i^d = w_e J_e + w_o J_o + w_f J_f + w_sh J_sh^d, eq. (5.7)."""
+    r_cr = scene.nfz_margin if opts.r_cr is None else opts.r_cr
+    mu = opts.smooth_m
+    j = opts.w_e * range_cost(x, y, tx, ty, opts.r_min, opts.r_max, opts.eps, mu, xp)
+    if opts.w_o > 0:
+        j = j + opts.w_o * nfz_cost(x, y, scene.nfz_centers, scene.nfz_radii, r_cr, mu, xp)
+    if opts.w_sh > 0:
+        j = j + opts.w_sh * shadow_cost(x, y, tx, ty, scene.occ_centers, opts.r_sh, opts.c1,
+                                        mu, xp)
+    if opts.w_f > 0:
+        j = j + opts.w_f * fov_cost(x, y, psi, tx, ty, pan, opts.fov_form, xp)
+    return j
+
+
+def overlap_cost(x: Any, y: Any, px: Any, py: Any, tx: Any, ty: Any,
+                 xp: Namespace = NP) -> Any:
+    """No-overlap term of two-UAV tracking (thesis 5.6.1; our form, no thesis equation).
+
+    ((1 + cos γ)/2)², γ the angle at the target between this UAV and its partner: 1 when
+    both see the target from the same side, 0 from opposite sides ("all UAVs have a
+    different viewing angle to the target").
+    """
+    ax, ay = x - tx, y - ty
+    bx, by = px - tx, py - ty
+    na, nb = distance(ax, ay, xp), distance(bx, by, xp)
+    c = 0.5 * (1.0 + (ax * bx + ay * by) / (na * nb))
+    return c * c
+
+
+# ------------------------------------------------------------------- path integration
+def depth_weights(n: int, alpha: float = 1.0) -> np.ndarray:
+    """w_1 … w_N with w_1 = 1, w_i = α·w_{i−1}, eq. (5.12); α = 1 gives eq. (5.8)."""
+    return alpha ** np.arange(n, dtype=float)
+
+
+def path_cost(stage: Any, alpha: float = 1.0, xp: Namespace = NP) -> Any:
+    """J_p = Σ_i w_i J_i over the last axis (numpy) or the rows (CasADi column), eq. (5.11)."""
+    if xp.name == "numpy":
+        stage = np.asarray(stage, float)
+        return stage @ depth_weights(stage.shape[-1], alpha)
+    return casadi.dot(casadi.DM(depth_weights(stage.shape[0], alpha)), stage)
+
+
+# -------------------------------------------------------------------- target terms
+def ground_obstacle_cost(tx: Any, ty: Any, occ_centers: np.ndarray, occ_radii: np.ndarray,
+                         r_cr: float, smooth_m: float = 0.0, xp: Namespace = NP) -> Any:
+    """J_go = Σ_i max(R_cr + R_i − d_i, 0)², eq. (5.14): the target's ground obstacles."""
+    return nfz_cost(tx, ty, occ_centers, occ_radii, r_cr, smooth_m, xp)
+
+
+def shadow_attraction_cost(tx: Any, ty: Any, uav_x: Any, uav_y: Any,
+                           occ_centers: np.ndarray, r_sh: float, c1: float = 3.0,
+                           smooth_m: float = 0.0, xp: Namespace = NP) -> Any:
+    """J_sh^t = max(d − R_sh, 0)², eq. (5.15), d the distance from the target to the
+    closest shadow centre cast (eq. 5.4) from the UAV at (``uav_x``, ``uav_y``).
+
+    Several UAVs: call once per UAV and sum (the target must hide from each).
+    Non-smooth in the choice of the closest shadow (a min); used by numpy search only.
+    """
+    if len(occ_centers) == 0:
+        return _zero_like(tx, xp)
+    d = _min_pairs(_shadow_distances(uav_x, uav_y, tx, ty, occ_centers, c1, xp), xp)
+    pen = hinge(d - r_sh, smooth_m, xp)
+    return pen * pen
+
+
+def inertia_cost(theta: Any, theta_prev: Any, xp: Namespace = NP) -> Any:
+    """J_in = |θ_t(k) − θ_t(k−1)|², eq. (5.16), the difference wrapped to (−π, π]."""
+    d = wrap_angle(theta - theta_prev, xp)
+    return d * d
+
+
+def bounds_cost(tx: Any, ty: Any, bounds: np.ndarray, margin: float,
+                smooth_m: float = 0.0, xp: Namespace = NP) -> Any:
+    """Σ over the four sides of max(margin − distance inside the side, 0)² (ours, a choice)."""
+    x0, y0, x1, y1 = (float(b) for b in bounds)
+    out = _zero_like(tx, xp)
+    for bound, inside in ((x0, tx - x0), (x1, x1 - tx), (y0, ty - y0), (y1, y1 - ty)):
+        if np.isfinite(bound):  # an unbounded side costs nothing
+            pen = hinge(margin - inside, smooth_m, xp)
+            out = out + pen * pen
+    return out
+
+
+def target_stage_cost(tx: Any, ty: Any, theta: Any, theta_prev: Any, uav_xy: np.ndarray,
+                      scene: Scene, opts: TargetCostOptions, xp: Namespace = NP) -> Any:
+    """J_i^t = w_in J_in + w_go J_go + w_sh J_sh^t (eq. 5.9) + w_b·bounds (ours).
+
+    ``uav_xy`` (n, 2): the UAVs the target hides from (numpy constants; the thesis has
+    one, we sum J_sh^t over them).
+    """
+    mu = opts.smooth_m
+    j = opts.w_in * inertia_cost(theta, theta_prev, xp)
+    if opts.w_go > 0:
+        j = j + opts.w_go * ground_obstacle_cost(tx, ty, scene.occ_centers, scene.occ_radii,
+                                                 opts.r_cr, mu, xp)
+    if opts.w_sh > 0:
+        for ux, uy in np.asarray(uav_xy, float).reshape(-1, 2):
+            j = j + opts.w_sh * shadow_attraction_cost(tx, ty, ux, uy, scene.occ_centers,
+                                                       opts.r_sh, opts.c1, mu, xp)
+    if opts.w_b > 0:
+        j = j + opts.w_b * bounds_cost(tx, ty, scene.bounds, opts.bounds_margin, mu, xp)
+    return j

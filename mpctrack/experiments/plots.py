@@ -1,0 +1,200 @@
+"""Matplotlib figures (Agg backend: files only, no screen needed).
+
+:func:`trajectory` draws one run like thesis Fig. 4.9: the world (NFZs with their safety
+blanket, occluders, roads), the target path, and each UAV path drawn where the team sees
+the target and marked with red dots where it does not.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import matplotlib.ticker
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Circle, Polygon  # noqa: E402
+
+from mpctrack.experiments.results import write_atomic  # noqa: E402
+from mpctrack.world.world import World  # noqa: E402
+
+UAV_COLOURS = ("tab:blue", "tab:green", "tab:purple", "tab:orange")
+
+
+def draw_world(ax: Any, world: World) -> None:
+    """NFZs (red, dashed safety blanket), occluders (grey, darker = taller), roads."""
+    if world.roads is not None:
+        pos = world.road_positions()
+        for a, b in world.roads.edges():
+            ax.plot(*zip(pos[a], pos[b], strict=True), color="0.75", lw=2.5, zorder=1)
+        cr = world.crossroads()
+        if cr:
+            ax.plot(pos[cr, 0], pos[cr, 1], "s", color="0.55", ms=3, zorder=1)
+    for c, r in zip(world.nfz_centers, world.nfz_radii, strict=True):
+        ax.add_patch(Circle(c, r, color="tab:red", alpha=0.25, zorder=2))
+        if world.nfz_margin > 0:
+            ax.add_patch(Circle(c, r + world.nfz_margin, fill=False, ls="--", ec="tab:red",
+                                lw=0.8, zorder=2))
+    for poly in world.nfz_polygons:
+        ax.add_patch(Polygon(np.asarray(poly.exterior.coords), color="tab:red", alpha=0.25,
+                             zorder=2))
+    hmax = max([1.0, *world.cylinders.heights, *world.domes.heights, *world.prism_heights])
+    for occ in (world.cylinders, world.domes):
+        for c, r, h in zip(occ.centers, occ.radii, occ.heights, strict=True):
+            ax.add_patch(Circle(c, r, color=str(0.65 - 0.4 * h / hmax), zorder=3))
+    for poly, h in zip(world.prisms, world.prism_heights, strict=True):
+        ax.add_patch(Polygon(np.asarray(poly.exterior.coords), color=str(0.65 - 0.4 * h / hmax),
+                             zorder=3))
+
+
+def fit_view(ax: Any, log: Any) -> None:
+    """Equal-aspect axes framing every UAV and target position of a log."""
+    allxy = np.concatenate([log.uav[:, :, :2].reshape(-1, 2), log.target[:, :2]])
+    lo, hi = allxy.min(axis=0), allxy.max(axis=0)
+    pad = 0.05 * max(hi - lo) + 20
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+
+
+def trajectory(result: Any, path: str | Path | None = None, ax: Any = None,
+               title: str | None = None) -> Any:
+    """Figure of one run (thesis Fig. 4.9 style); saved to ``path`` if given."""
+    log, world = result.log, result.formulation.world
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(7, 7))
+    draw_world(ax, world)
+    ax.plot(log.target[:, 0], log.target[:, 1], color="k", lw=1.2, label="target", zorder=4)
+    ax.plot(*log.target[0, :2], "ko", ms=4)
+    team = log.team_visible
+    for i in range(log.uav.shape[1]):
+        xy = log.uav[:, i, :2]
+        seen = np.where(team[:, None], xy, np.nan)
+        ax.plot(seen[:, 0], seen[:, 1], color=UAV_COLOURS[i % 4], lw=1.0,
+                label=f"UAV {i + 1} (target seen)", zorder=5)
+        lost = xy[~team]
+        if len(lost):
+            step = max(1, len(lost) // 400)
+            ax.plot(lost[::step, 0], lost[::step, 1], ".", color="tab:red", ms=3,
+                    label="target not seen" if i == 0 else None, zorder=6)
+    m = result.metrics
+    ax.set_title(title or f"{result.formulation.name} · {result.planner.name} · seed "
+                          f"{result.seed}\nτ_vis {100 * m['visibility_ratio']:.1f}%  score "
+                          f"{m['score']:.1f}  NFZ incursions {m['nfz_incursions']}", fontsize=9)
+    fit_view(ax, log)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(loc="upper right", fontsize=7)
+    if own and path is not None:
+        save(fig, path)
+    return ax
+
+
+def save(fig: Any, path: str | Path) -> Path:
+    """Save a figure atomically as PNG and close it."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(p, buf.getvalue())
+    return p
+
+
+def visibility_timeline(result: Any, path: str | Path | None = None) -> Any:
+    """Cumulative visibility ratio and UAV–target distance over time (thesis Fig. 4.10)."""
+    log = result.log
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    k = np.arange(1, len(log.t) + 1)
+    a1.plot(log.t, np.cumsum(log.team_visible) / k, color="tab:blue", label="τ_vis so far")
+    a1.fill_between(log.t, 0, log.team_visible.astype(float), step="post", color="tab:blue",
+                    alpha=0.15, label="seen")
+    a1.set_ylim(0, 1.05)
+    a1.set_ylabel("visibility")
+    a1.legend(loc="lower right", fontsize=7)
+    for i in range(log.uav.shape[1]):
+        d = np.linalg.norm(log.uav[:, i, :2] - log.target[:, :2], axis=1)
+        a2.plot(log.t, d, color=UAV_COLOURS[i % 4], lw=1, label=f"UAV {i + 1}")
+    a2.set_ylabel("ρ, ground distance (m)")
+    a2.set_xlabel("t (s)")
+    a2.legend(loc="upper right", fontsize=7)
+    a1.set_title(f"{result.formulation.name} · {result.planner.name} · seed {result.seed}",
+                 fontsize=9)
+    if path is not None:
+        return save(fig, path)
+    return fig
+
+
+def score_vs_decision_time(records: list[dict[str, Any]], path: str | Path,
+                           metric: str = "score") -> Path:
+    """Each planner's mean ``metric`` (± 95% CI over seeds) against its median decision
+    time — what a solver comparison wants to see. One panel per formulation."""
+    from mpctrack.experiments.report import mean_ci
+    from mpctrack.experiments.results import group
+
+    by_form = group(records, "formulation")
+    n = max(1, len(by_form))
+    cols = min(2, n)
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(6.5 * cols, 4.2 * rows), squeeze=False)
+    colours = plt.get_cmap("tab20").colors
+    markers = "osD^v<>P*X"
+    for ax, ((form,), recs) in zip(axes.ravel(), sorted(by_form.items()), strict=False):
+        for j, ((planner,), prs) in enumerate(sorted(group(recs, "planner").items())):
+            y, yh, _ = mean_ci(r["metrics"].get(metric) for r in prs)
+            x, xh, _ = mean_ci(r["metrics"].get("decision_ms_median") for r in prs)
+            ax.errorbar([max(x, 1e-3)], [y], yerr=[[0 if np.isnan(yh) else yh]],
+                        fmt=markers[j % len(markers)], color=colours[j % len(colours)],
+                        capsize=3, label=planner)
+        ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xlabel("median decision time (ms)")
+        ax.set_ylabel(f"{metric} (mean ± 95% CI)")
+        ax.set_title(form, fontsize=9)
+        ax.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    return save(fig, path)
+
+
+def animate(result: Any, path: str | Path, frames: int = 150, fps: int = 15) -> Path:
+    """A GIF of one run: the world, the paths so far, UAVs and target moving."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    log, world = result.log, result.formulation.world
+    fig, ax = plt.subplots(figsize=(6, 6))
+    draw_world(ax, world)
+    fit_view(ax, log)
+    n_uav = log.uav.shape[1]
+    tpath, = ax.plot([], [], "k-", lw=1)
+    tdot, = ax.plot([], [], "ko", ms=5)
+    upaths = [ax.plot([], [], "-", color=UAV_COLOURS[i % 4], lw=1)[0] for i in range(n_uav)]
+    udots = [ax.plot([], [], "^", color=UAV_COLOURS[i % 4], ms=7)[0] for i in range(n_uav)]
+    title = ax.set_title("", fontsize=9)
+    idx = np.linspace(1, len(log.t) - 1, min(frames, len(log.t) - 1)).astype(int)
+
+    def frame(k: int) -> list[Any]:
+        tpath.set_data(log.target[:k, 0], log.target[:k, 1])
+        tdot.set_data([log.target[k, 0]], [log.target[k, 1]])
+        for i in range(n_uav):
+            upaths[i].set_data(log.uav[:k, i, 0], log.uav[:k, i, 1])
+            udots[i].set_data([log.uav[k, i, 0]], [log.uav[k, i, 1]])
+            udots[i].set_color(UAV_COLOURS[i % 4] if log.visible[k, i] else "tab:red")
+        title.set_text(f"t = {log.t[k]:.0f} s  τ_vis so far "
+                       f"{100 * log.team_visible[:k + 1].mean():.0f}%")
+        return [tpath, tdot, *upaths, *udots, title]
+
+    anim = FuncAnimation(fig, frame, frames=idx, blit=False)
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_name(f".{p.name}.tmp.gif")
+    anim.save(tmp, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    tmp.replace(p)
+    return p

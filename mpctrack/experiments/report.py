@@ -1,0 +1,128 @@
+"""Markdown reports: mean and 95% confidence interval over seeds, thesis numbers beside.
+
+The interval is Student's t: mean ± t₀.₉₇₅(n−1)·s/√n over the seeds of one
+(formulation, planner) pair.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from mpctrack.experiments.results import group
+
+# metric → (column header, formatter of a value, lower is better?)
+METRICS: dict[str, tuple[str, str, bool | None]] = {
+    "visibility_ratio": ("τ_vis", "pct", False),
+    "vis_loss_s": ("loss (s)", "1f", True),
+    "score": ("V_is score", "1f", True),
+    "flags": ("flags", "1f", True),
+    "nfz_incursions": ("NFZ incursions", "1f", True),
+    "min_nfz_clearance_m": ("min NFZ clearance (m)", "1f", None),
+    "decision_ms_median": ("decide ms (median)", "2f", True),
+    "decision_ms_p95": ("decide ms (p95)", "2f", True),
+    "realtime_factor": ("real-time ×", "0f", None),
+    "solver_failures": ("solver failures", "0f", True),
+    "fallbacks": ("fallbacks", "0f", True),
+    "safety_overrides": ("guard overrides", "0f", True),
+}
+
+BENCH_METRICS = ("visibility_ratio", "vis_loss_s", "score", "nfz_incursions",
+                 "min_nfz_clearance_m", "decision_ms_median", "decision_ms_p95",
+                 "realtime_factor")
+
+
+def mean_ci(values: Iterable[float | None]) -> tuple[float, float, int]:
+    """``(mean, half-width of the 95% CI, n)`` over the finite values."""
+    v = np.array([x for x in values if x is not None and math.isfinite(x)], dtype=float)
+    n = len(v)
+    if n == 0:
+        return math.nan, math.nan, 0
+    if n == 1:
+        return float(v[0]), math.nan, 1
+    half = float(stats.t.ppf(0.975, n - 1) * v.std(ddof=1) / math.sqrt(n))
+    return float(v.mean()), half, n
+
+
+def fmt(metric: str, value: float | None, half: float | None = None) -> str:
+    """A metric value (± half-width) for a table cell."""
+    if value is None or not math.isfinite(value):
+        return "–"
+    style = METRICS.get(metric, ("", "2f", None))[1]
+    if style == "pct":
+        text = f"{100 * value:.1f}%"
+        if half is not None and math.isfinite(half):
+            text += f" ± {100 * half:.1f}"
+        return text
+    text = f"{value:.{style}}"
+    if half is not None and math.isfinite(half):
+        text += f" ± {half:.{style}}"
+    return text
+
+
+def summarize(records: Iterable[dict[str, Any]], metrics: Sequence[str] = BENCH_METRICS
+              ) -> dict[tuple[str, str], dict[str, tuple[float, float, int]]]:
+    """``{(formulation, planner): {metric: (mean, half, n)}}``."""
+    out = {}
+    for key, recs in group(records, "formulation", "planner").items():
+        out[key] = {m: mean_ci(r["metrics"].get(m) for r in recs) for m in metrics}
+    return out
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def bench_report(records: Sequence[dict[str, Any]], title: str = "mpctrack bench") -> str:
+    """Per formulation, one row per planner: mean ± 95% CI of each metric."""
+    summary = summarize(records)
+    parts = [f"# {title}", ""]
+    for form in sorted({f for f, _ in summary}):
+        parts += [f"## {form}", ""]
+        rows = []
+        for (f, planner), stats_ in sorted(summary.items()):
+            if f != form:
+                continue
+            n = max(s[2] for s in stats_.values())
+            rows.append([planner, str(n)] + [fmt(m, *stats_[m][:2]) for m in BENCH_METRICS])
+        parts.append(markdown_table(["planner", "seeds"] + [METRICS[m][0] for m in BENCH_METRICS],
+                                    rows))
+        parts.append("")
+    return "\n".join(parts)
+
+
+def means_of(summary: Mapping[tuple[str, str], Mapping[str, tuple[float, float, int]]]
+             ) -> dict[tuple[str, str], dict[str, float]]:
+    return {k: {m: v[0] for m, v in s.items()} for k, s in summary.items()}
+
+
+def to_html(markdown_text: str, base_dir: Any, title: str = "mpctrack report") -> str:
+    """A self-contained HTML page from a report's markdown, PNG figures embedded."""
+    import base64
+    import re
+    from pathlib import Path
+
+    import markdown
+
+    def embed(match: re.Match) -> str:
+        alt, src = match.group(1), match.group(2)
+        p = Path(base_dir) / src
+        if not p.is_file():
+            return match.group(0)
+        data = base64.b64encode(p.read_bytes()).decode()
+        return f"![{alt}](data:image/png;base64,{data})"
+
+    text = re.sub(r"!\[([^\]]*)\]\(([^)]+\.png)\)", embed, markdown_text)
+    body = markdown.markdown(text, extensions=["tables"])
+    style = ("body{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em}"
+             "table{border-collapse:collapse;margin:1em 0;font-size:13px}"
+             "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}"
+             "td:first-child,th:first-child{text-align:left}img{max-width:100%}")
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>{title}</title>"
+            f"<style>{style}</style></head><body>{body}</body></html>\n")

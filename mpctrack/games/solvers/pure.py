@@ -1,0 +1,286 @@
+"""Pure Nash equilibria (thesis 6.5.3, eq. 6.17-6.18): exhaustive enumeration and the tabu
+best-response search of Sureka & Wurman (AAMAS 2005) sketched in thesis 2.2.2.
+
+``A[i, j]`` / ``B[i, j]``: the row and the column player's payoffs, both maximised.  The
+tabu search has ONE implementation, :func:`tabu_search_lazy` on a payoff callable;
+:func:`tabu_search` runs it over a matrix lookup (read vectorised, counted identically) and
+:func:`tabu_pure_nash` / :func:`tabu_pure_nash_lazy` keep only the profile.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from mpctrack.games.solvers._checks import (
+    Profile,
+    argmax,
+    as_pair,
+    check_positive_int,
+    check_profile,
+    check_rng,
+    check_shape,
+)
+from mpctrack.games.solvers.result import GameSolution
+
+__all__ = [
+    "pure_nash_equilibria",
+    "tabu_pure_nash",
+    "tabu_pure_nash_lazy",
+    "tabu_search",
+    "tabu_search_lazy",
+]
+
+PayoffFn = Callable[[int, int], tuple[float, float]]
+Fetch = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def pure_nash_equilibria(A: object, B: object) -> list[Profile]:
+    """Thesis 6.5.3, eq. (6.17)-(6.18): ALL pure Nash equilibria, exhaustively.
+
+    ``(i, j)`` is an equilibrium iff ``A[i, j] >= max_i' A[i', j]`` and
+    ``B[i, j] >= max_j' B[i, j']``.  Vectorised; returned sorted row-major.
+    """
+    A_arr, B_arr = as_pair(A, B)
+    row_best = A_arr >= A_arr.max(axis=0, keepdims=True)
+    col_best = B_arr >= B_arr.max(axis=1, keepdims=True)
+    return [(int(i), int(j)) for i, j in np.argwhere(row_best & col_best)]
+
+
+# ------------------------------------------------------------------ payoff sources
+
+
+class _MatrixLookup:
+    """The payoff callable ``(i, j) -> (A[i, j], B[i, j])`` of two validated arrays; the
+    cache reads it through :meth:`many`, vectorised, instead of cell by cell."""
+
+    def __init__(self, A: np.ndarray, B: np.ndarray) -> None:
+        self.A, self.B = A, B
+
+    def __call__(self, i: int, j: int) -> tuple[float, float]:
+        return float(self.A[i, j]), float(self.B[i, j])
+
+    def many(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.A[rows, cols], self.B[rows, cols]
+
+
+def _fetch_of(payoff: PayoffFn) -> Fetch:
+    """Batched ``fetch(rows, cols)`` over a payoff callable (validated cell by cell)."""
+    if isinstance(payoff, _MatrixLookup):
+        return payoff.many  # already validated by as_pair
+
+    def fetch(rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pairs = [payoff(int(i), int(j)) for i, j in zip(rows, cols, strict=True)]
+        vals = np.asarray(pairs, dtype=float)
+        if vals.shape != (rows.size, 2) or not np.all(np.isfinite(vals)):
+            raise ValueError("payoff(i, j) must return a pair of finite numbers (a, b)")
+        return vals[:, 0], vals[:, 1]
+
+    return fetch
+
+
+class _BudgetExhausted(Exception):
+    """Internal: the payoff-evaluation budget would be exceeded."""
+
+
+class _PayoffCache:
+    """Lazily evaluated payoff entries; each cell is evaluated at most once.
+
+    Counts evaluated cells and refuses (``_BudgetExhausted``) to go past ``max_evals``.
+    """
+
+    def __init__(self, shape: Profile, fetch: Fetch, max_evals: int | None) -> None:
+        self.a = np.zeros(shape)
+        self.b = np.zeros(shape)
+        self.known = np.zeros(shape, dtype=bool)
+        self.evaluations = 0
+        self._fetch = fetch
+        self._max_evals = max_evals
+
+    def _ensure(self, rows: np.ndarray, cols: np.ndarray) -> None:
+        missing = ~self.known[rows, cols]
+        if not missing.any():
+            return
+        rows, cols = rows[missing], cols[missing]
+        if self._max_evals is not None and self.evaluations + rows.size > self._max_evals:
+            raise _BudgetExhausted
+        a_vals, b_vals = self._fetch(rows, cols)
+        self.a[rows, cols], self.b[rows, cols] = a_vals, b_vals
+        self.known[rows, cols] = True
+        self.evaluations += rows.size
+
+    def column_a(self, j: int) -> np.ndarray:
+        """Row player's payoffs ``A[:, j]`` (what it compares when deviating)."""
+        m = self.a.shape[0]
+        self._ensure(np.arange(m), np.full(m, j))
+        return self.a[:, j]
+
+    def row_b(self, i: int) -> np.ndarray:
+        """Column player's payoffs ``B[i, :]`` (what it compares when deviating)."""
+        n = self.b.shape[1]
+        self._ensure(np.full(n, i), np.arange(n))
+        return self.b[i, :]
+
+
+# ------------------------------------------------------------------ one tabu step
+
+
+def _tabu_move(cache: _PayoffCache, profile: Profile, tabu: deque) -> tuple[Profile | None, bool]:
+    """One step of tabu best-response search from ``profile``.
+
+    Returns ``(next_profile, is_equilibrium)``.  Best-response moves (largest gain first,
+    row player on ties) are preferred; if all are tabu, the best non-tabu unilateral
+    deviation is taken even if it lowers the deviator's payoff; ``None`` if every
+    neighbour is tabu.
+    """
+    i, j = profile
+    col, row = cache.column_a(j), cache.row_b(i)
+    gain_r, gain_c = col.max() - col[i], row.max() - row[j]
+    if gain_r <= 0 and gain_c <= 0:
+        return profile, True  # verified: the full column and row were evaluated
+    moves = [(gain_r, (argmax(col), j)), (gain_c, (i, argmax(row)))]
+    moves.sort(key=lambda gm: -gm[0])  # stable: row player first on equal gains
+    for gain, nxt in moves:
+        if gain > 0 and nxt not in tabu:
+            return nxt, False
+    return _best_non_tabu_neighbour(col, row, profile, tabu), False
+
+
+def _best_non_tabu_neighbour(
+    col: np.ndarray, row: np.ndarray, profile: Profile, tabu: deque
+) -> Profile | None:
+    """Best unilateral deviation (by the deviator's gain) that is not tabu."""
+    i, j = profile
+    col_ok = np.ones(col.size, dtype=bool)
+    row_ok = np.ones(row.size, dtype=bool)
+    col_ok[i], row_ok[j] = False, False
+    for ti, tj in tabu:
+        if tj == j:
+            col_ok[ti] = False
+        if ti == i:
+            row_ok[tj] = False
+    best: tuple[float, Profile] | None = None
+    if col_ok.any():
+        k = int(np.flatnonzero(col_ok)[np.argmax(col[col_ok])])
+        best = (col[k] - col[i], (k, j))
+    if row_ok.any():
+        k = int(np.flatnonzero(row_ok)[np.argmax(row[row_ok])])
+        if best is None or row[k] - row[j] > best[0]:
+            best = (row[k] - row[j], (i, k))
+    return None if best is None else best[1]
+
+
+def _random_profile(rng: np.random.Generator, shape: Profile, tabu: deque) -> Profile:
+    """A uniformly random profile, avoiding the tabu list when possible (a few draws)."""
+    for _ in range(16):
+        p = (int(rng.integers(shape[0])), int(rng.integers(shape[1])))
+        if p not in tabu:
+            return p
+    return p
+
+
+# ------------------------------------------------------------------ the search
+
+
+def tabu_search_lazy(
+    payoff: PayoffFn,
+    shape: tuple[int, int],
+    *,
+    start: tuple[int, int] | None = None,
+    rng: np.random.Generator | None = None,
+    max_steps: int | None = None,
+    max_evals: int | None = None,
+    tabu_size: int = 32,
+    restart_after: int | None = None,
+) -> GameSolution:
+    """Thesis 6.5.3: tabu best-response search for a pure Nash equilibrium (Sureka &
+    Wurman 2005), evaluating payoffs only as needed.
+
+    ``payoff(i, j) -> (a, b)`` gives both players' payoffs at profile ``(i, j)`` of an
+    ``shape = (m, n)`` game; every entry is evaluated at most once (cached) and counted.
+
+    From ``start`` (the agents' current cells, as the thesis recommends; random from
+    ``rng`` if ``None``) each step evaluates the current profile's column of ``A`` and row
+    of ``B``.  If neither player can gain, the profile IS a Nash equilibrium (eq. 6.17-6.18
+    checked against the full row and column - so verification is part of the count) and is
+    returned.  Otherwise the profile is made tabu and the search moves to a best response
+    (larger gain first); if every best-response move is tabu it takes the best non-tabu
+    unilateral deviation, which breaks best-response cycles.  It restarts from a random
+    profile drawn from ``rng`` when all neighbours are tabu or after ``restart_after``
+    steps (default ``m + n``) without success.
+
+    Budgets: at most ``max_steps`` steps (default ``10 * (m + n)``) and ``max_evals``
+    payoff evaluations (default: no limit other than ``m * n``); a step that would exceed
+    ``max_evals`` is not taken.  The cache is dense (two ``m x n`` float arrays).
+    ``rng=None`` uses ``numpy.random.default_rng(0)``.
+
+    Returns a :class:`GameSolution`: ``status="nash"``, ``pure=(i, j)`` and
+    ``values=(A[i, j], B[i, j])`` for a verified equilibrium, else ``status="budget"``,
+    ``pure=None``; ``iterations`` counts steps and ``evaluations`` payoff cells.
+    """
+    t0 = time.perf_counter()
+    if not callable(payoff):
+        raise ValueError("payoff must be a callable payoff(i, j) -> (a, b)")
+    shape = check_shape(shape)
+    m, n = shape
+    max_evals = None if max_evals is None else check_positive_int(max_evals, "max_evals")
+    cache = _PayoffCache(shape, _fetch_of(payoff), max_evals)
+    profile = None if start is None else check_profile(start, shape)
+    rng = check_rng(rng)
+    max_steps = check_positive_int(10 * (m + n) if max_steps is None else max_steps, "max_steps")
+    tabu: deque = deque(maxlen=check_positive_int(tabu_size, "tabu_size"))
+    restart_after = check_positive_int(
+        m + n if restart_after is None else restart_after, "restart_after"
+    )
+
+    if profile is None:
+        profile = _random_profile(rng, shape, tabu)
+    steps = since_restart = 0
+    try:
+        while steps < max_steps:
+            steps += 1
+            nxt, is_ne = _tabu_move(cache, profile, tabu)
+            if is_ne:
+                i, j = profile
+                return GameSolution.of_pure(
+                    profile,
+                    shape,
+                    (cache.a[i, j], cache.b[i, j]),
+                    status="nash",
+                    iterations=steps,
+                    time_s=time.perf_counter() - t0,
+                    evaluations=cache.evaluations,
+                )
+            tabu.append(profile)
+            since_restart += 1
+            if nxt is None or since_restart >= restart_after:
+                nxt, since_restart = _random_profile(rng, shape, tabu), 0
+            profile = nxt
+    except _BudgetExhausted:
+        pass
+    return GameSolution(
+        (), (), "budget", steps, time.perf_counter() - t0, evaluations=cache.evaluations
+    )
+
+
+def tabu_search(A: object, B: object, **options: Any) -> GameSolution:
+    """:func:`tabu_search_lazy` over the payoff arrays ``A``, ``B`` (thesis 6.5.3);
+    ``options`` as there.  Entries are read vectorised but evaluated and counted lazily,
+    exactly as through a callable."""
+    A_arr, B_arr = as_pair(A, B)
+    return tabu_search_lazy(_MatrixLookup(A_arr, B_arr), A_arr.shape, **options)
+
+
+def tabu_pure_nash(A: object, B: object, **options: Any) -> Profile | None:
+    """Thesis 6.5.3: a verified pure Nash equilibrium ``(i, j)`` found by
+    :func:`tabu_search` (same ``options``), or ``None``."""
+    return tabu_search(A, B, **options).pure  # type: ignore[return-value]
+
+
+def tabu_pure_nash_lazy(payoff: PayoffFn, shape: tuple[int, int], **options: Any) -> Profile | None:
+    """:func:`tabu_pure_nash` on a payoff callable; arguments as :func:`tabu_search_lazy`."""
+    return tabu_search_lazy(payoff, shape, **options).pure  # type: ignore[return-value]

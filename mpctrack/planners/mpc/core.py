@@ -1,0 +1,433 @@
+"""The chapter-5 optimal-control problem that the NMPC and the LTV-MPC share.
+
+The same path cost as the search planners of thesis 5.4.1 — J_p = Σ_i w_i J_i^d
+(eq. 5.7, 5.8, 5.11–5.12) from :mod:`mpctrack.costs.thesis`, against the same predicted target
+positions (:mod:`mpctrack.targets.prediction`), over the same horizon of N steps of δT with the
+same :class:`~mpctrack.dynamics.models.DubinsAircraft` — minimised over *continuous* bank
+sequences instead of a discrete tree (docs/architecture.md). :class:`MPCProblem` holds:
+
+* the obstacle slots near the UAV: NFZs (centre, radius) and occluders (centre), kept
+  stable by :func:`assign_slots`, empty slots parked ``FAR`` away; J_sh^d of eq. (5.5) is
+  translation invariant, so each slot's term is :func:`~mpctrack.costs.thesis.shadow_cost`
+  of the coordinates relative to the slot — the costs module's own term, not a copy. J_o
+  of eq. (5.1) uses every NFZ of the world (they are few and fixed);
+* the parameters: the predicted target positions stage by stage, the slots, the partners'
+  paths (no-overlap, thesis 5.6.1);
+* the initial guess: the previous plan shifted by the elapsed time (:func:`shift_plan`),
+  or — option ``greedy_init`` — the best constant-bank path when that costs less on the
+  exact J_p, or — option ``astar_init`` — the A* plan of
+  :func:`~mpctrack.planners.search.astar_search` over the same J_p when it costs less
+  still: the discrete global search chooses the basin, the optimiser refines the bank
+  sequence within it (J_p is non-convex: a shadow or a no-fly zone splits it into basins,
+  and a local solver started from the shifted plan need not leave its own);
+* the costs: non-smooth hinges replaced by the smooth stand-in of
+  :func:`mpctrack.costs.thesis.hinge` inside the optimiser (``smooth_m``); the ``cost``
+  reported is the exact J_p of the flown-model rollout of the plan, the same number greedy
+  and A* report;
+* the receding horizon: any failure of the subclass's :meth:`MPCProblem.solve`
+  (exception, non-success status, NaN) flies the shifted previous plan, or — with none
+  left — the greedy planner of :mod:`mpctrack.planners.search` on the same costs; both
+  count as ``solver_failures`` and ``fallbacks``. The command then passes the NFZ guard
+  (overrides counted): the hard constraints are the primary mechanism, the guard the last
+  line of defence.
+
+The solvers are :mod:`mpctrack.planners.mpc.nmpc` (CasADi) and
+:mod:`mpctrack.planners.mpc.ltv` (OSQP).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import casadi
+import numpy as np
+
+from mpctrack.costs.thesis import Scene, depth_weights, overlap_cost, shadow_cost, uav_stage_cost
+from mpctrack.dynamics.xp import CASADI
+from mpctrack.interfaces import Decision, Observation
+from mpctrack.planners.safety import guarded, make_guard
+from mpctrack.planners.search import (
+    Greedy,
+    GreedyOptions,
+    Plan,
+    SearchOptions,
+    astar_search,
+    bank_values,
+    greedy_search,
+    reach_heuristic,
+    resample_path,
+)
+from mpctrack.problem.config import option
+from mpctrack.targets.prediction import make_predictor
+
+if TYPE_CHECKING:
+    from mpctrack.interfaces import Context
+
+NLP_BANK_LIMIT = 1.5  # rad: the optimiser's model copy clips here, never active (|φ| ≤ φmax < 1.5)
+FAR = 1.0e4  # m: where empty obstacle slots are parked (their terms are exactly 0)
+
+
+# ------------------------------------------------------------------------- options
+@dataclass(frozen=True)
+class MPCOptions(SearchOptions):
+    """What NMPC and LTV-MPC share on top of the search options (horizon N, step δT,
+    predictor, cost weights, guard). Defaults are our choices; the thesis has no MPC."""
+
+    smooth_m: float = option(
+        "μ of the smooth hinges inside the optimiser when cost.smooth_m = 0, m (the "
+        "reported cost is always the exact J_p)",
+        gt=0, default=1.0)
+    nfz_margin: float = option(
+        "hard constraint d_i ≥ R_i + margin at the constraint points, m", ge=0, default=5.0)
+    nfz_substeps: int = option(
+        "constraint points per interval (the last is the node)", ge=1, le=20, default=2)
+    nfz_slots: int = option(
+        "NFZs constrained at once: the nearest within reach", ge=0, le=64, default=4)
+    nfz_slack: float = option(
+        "weight w_s of the slack s ≥ 0 on the NFZ constraints: w_s·(s + s²/2), exact for "
+        "w_s above the multipliers; 0: hard constraints, no slack",
+        ge=0, default=0.0)
+    occ_slots: int = option(
+        "occluders whose shadow term J_sh^d is optimised: the most relevant within reach", ge=0,
+        le=256, default=8)
+    bank_rate_max: float | None = option(
+        "bank-rate bound on the plan, per second (the aircraft's own limit applies too)",
+        angle=True, gt=0, default=None)
+    greedy_init: bool = option(
+        "start from the best constant-bank path when it beats the shifted plan on J_p",
+        default=True)
+    astar_init: int = option(
+        "b > 0: also seed from the A* plan with b bank values per node (the search "
+        "planners' tree on the same J_p) when it beats the other guesses on J_p; 0: off",
+        ge=0, le=101, default=0)
+    fallback_bank_values: int = option(
+        "D of the greedy fallback and of the greedy initial guess", ge=1, le=1001, default=41)
+    max_iter: int = option(
+        "solver iteration limit (0 forces a failure, for tests)", ge=0, le=100000, default=100)
+
+
+# ------------------------------------------------------------------- shared problem
+def assign_slots(previous: list[int | None], wanted: Sequence[int]) -> list[int | None]:
+    """Stable slot assignment: obstacles already in a slot keep it, new ones fill free
+    slots in the order given (most relevant first); ``None`` marks an empty slot."""
+    keep = set(wanted)
+    slots = [s if s in keep else None for s in previous]
+    placed = {s for s in slots if s is not None}
+    free = [i for i, s in enumerate(slots) if s is None]
+    for obj in wanted:
+        if not free:
+            break
+        if obj not in placed:
+            slots[free.pop(0)] = obj
+    return slots
+
+
+def shift_plan(u: np.ndarray, stages: int) -> np.ndarray | None:
+    """A bank plan advanced by ``stages`` steps, the last bank held (None if exhausted)."""
+    n = len(u)
+    if stages >= n:
+        return None
+    return np.concatenate([u[stages:], np.full(stages, u[-1])])
+
+
+@dataclass
+class Stored:
+    """The last accepted plan: when it was made, its banks and (NMPC) its multipliers."""
+
+    t: float
+    u: np.ndarray
+    lam_x: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
+
+
+@dataclass
+class Step:
+    """One decision's data, from :meth:`MPCProblem.prepare` to the solver."""
+
+    t: float
+    state: np.ndarray  # (4,) x, y, ψ, φ
+    targets: np.ndarray  # (N, 2) predicted target positions
+    stage: Any  # exact numpy J_i^d of the search planners (depth index → cost)
+    p: np.ndarray  # NLP parameters
+    nfz: np.ndarray  # (3, Kn) slot centres and radii
+    active: np.ndarray  # (Kn,) slot holds a real NFZ
+    occ: np.ndarray  # (2, Ko) occluder slot centres
+    partners: list[np.ndarray]  # partner paths (N, 2)
+    counts: dict[str, int]
+    shift: int = 0  # whole intervals elapsed since the stored plan
+    shifted: np.ndarray | None = None  # the stored plan shifted (None: none or exhausted)
+    duals: tuple[np.ndarray, np.ndarray] | None = None
+    init: str = "shift"  # shift | hold | greedy
+    guess_u: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    guess_x: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+
+
+class MPCProblem:
+    """The chapter-5 OCP shared by NMPC and LTV-MPC (see the module docstring).
+
+    Holds the model, the costs (exact for scoring, smooth for the optimiser), the
+    predictor, the obstacle slots, the guard and the greedy fallback, and the receding
+    horizon bookkeeping: :meth:`plan` predicts, chooses the initial guess, calls the
+    subclass's :meth:`solve` and falls back on failure.
+    """
+
+    def __init__(self, ctx: Context, opts: MPCOptions) -> None:
+        self.ctx, self.opts = ctx, opts
+        self.k = ctx.uav
+        self.ac = ctx.aircraft[self.k]
+        self.N, self.dT = opts.horizon, opts.step_s
+        self.m = opts.nfz_substeps
+        self.model = dataclasses.replace(self.ac, bank_max=NLP_BANK_LIMIT, bank_rate_max=None)
+        rates = [r for r in (self.ac.bank_rate_max, opts.bank_rate_max) if r is not None]
+        self.rate = min(rates) if rates else None
+        self.weights = depth_weights(self.N, opts.cost.alpha)
+        self.times = self.dT * np.arange(1, self.N + 1)
+        self.scene = Scene.from_world(ctx.world)
+        self.r_cr = self.scene.nfz_margin if opts.cost.r_cr is None else opts.cost.r_cr
+        self.cost_opt = (opts.cost if opts.cost.smooth_m > 0 else
+                         dataclasses.replace(opts.cost, smooth_m=opts.smooth_m))
+        cam = ctx.cameras[self.k].cfg
+        self.pan = 0.0 if cam.kind == "poor-sideways" else cam.pan
+        self.predictor = make_predictor(opts.predictor, ctx, opts.prediction)
+        self.guard = make_guard(ctx, opts)
+        base = {f.name: getattr(opts, f.name) for f in dataclasses.fields(SearchOptions)}
+        self.fallback = Greedy(ctx, GreedyOptions(**base, bank_values=opts.fallback_bank_values))
+        self.astar_banks = (bank_values(self.ac.bank_max, opts.astar_init)
+                            if opts.astar_init else None)
+        self.Kn = min(opts.nfz_slots, len(self.scene.nfz_radii))
+        self.Ko = min(opts.occ_slots, len(self.scene.occ_radii)) if opts.cost.w_sh > 0 else 0
+        self.slack = self.Kn > 0 and opts.nfz_slack > 0
+        self.n_partners = len(ctx.formulation.uavs) - 1 if opts.w_ov > 0 else 0
+        self.reach = self.ac.speed * self.dT * self.N
+        self.nfz_slot_ids: list[int | None] = [None] * self.Kn
+        self.occ_slot_ids: list[int | None] = [None] * self.Ko
+        self.stored: Stored | None = None
+        self.nfz_only = dataclasses.replace(self.scene, occ_centers=np.zeros((0, 2)),
+                                            occ_radii=np.zeros(0))
+
+    # ------------------------------------------------------------ symbolic pieces
+    def n_params(self) -> int:
+        return 2 * self.N + 3 * self.Kn + 2 * self.Ko + self.n_partners * (2 * self.N + 1)
+
+    def split_params(self, p: Any) -> tuple[Any, Any, Any, list[tuple[Any, Any]]]:
+        """``p`` → targets (2, N), NFZ slots (3, Kn), occluder slots (2, Ko), partners."""
+        N, i = self.N, 0
+        tgt = casadi.reshape(p[i:i + 2 * N], 2, N)
+        i += 2 * N
+        nfz = casadi.reshape(p[i:i + 3 * self.Kn], 3, self.Kn)
+        i += 3 * self.Kn
+        occ = casadi.reshape(p[i:i + 2 * self.Ko], 2, self.Ko)
+        i += 2 * self.Ko
+        partners = []
+        for _ in range(self.n_partners):
+            partners.append((casadi.reshape(p[i:i + 2 * N], 2, N), p[i + 2 * N]))
+            i += 2 * N + 1
+        return tgt, nfz, occ, partners
+
+    def stage_cost(self, x: Any, y: Any, psi: Any, tx: Any, ty: Any, occ: Any,
+                   partner_xy: Sequence[tuple[Any, Any, Any]] = ()) -> Any:
+        """w-less J_i^d (eq. 5.7) in CasADi: every term from :mod:`mpctrack.costs.thesis`.
+
+        Distances there are floored at 1 µm (``costs.DIST_FLOOR``): a straight initial guess
+        often runs exactly through a target dead ahead, where √ has no derivative (fatrop
+        hung on the NaN before the floor).
+        """
+        o = self.cost_opt
+        j = uav_stage_cost(x, y, psi, tx, ty, self.nfz_only, o, self.pan, CASADI)
+        origin = np.zeros((1, 2))
+        for s in range(occ.shape[1]):  # eq. (5.5), one slot each, relative coordinates
+            ox, oy = occ[0, s], occ[1, s]
+            j = j + o.w_sh * shadow_cost(x - ox, y - oy, tx - ox, ty - oy, origin, o.r_sh,
+                                         o.c1, o.smooth_m, CASADI)
+        for px, py, on in partner_xy:  # no-overlap, thesis 5.6.1
+            j = j + self.opts.w_ov * on * overlap_cost(x, y, px, py, tx, ty, CASADI)
+        return j
+
+    def substep_positions(self, xk: Any, u: Any) -> list[tuple[Any, Any]]:
+        """Positions at the constraint points j·δT/m, j = 1 … m, of interval k."""
+        out = []
+        for j in range(1, self.m + 1):
+            x1, y1, _, _ = self.model.step(xk[0], xk[1], xk[2], xk[3], u, self.dT * j / self.m,
+                                           CASADI)
+            out.append((x1, y1))
+        return out
+
+    # ------------------------------------------------------------ numeric pieces
+    def rollout(self, state: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Feasible banks (bounds, rate) and the states X_0 … X_N they fly (unwrapped ψ)."""
+        u = np.clip(np.asarray(u, float), -self.ac.bank_max, self.ac.bank_max)
+        xs = np.empty((self.N + 1, 4))
+        xs[0] = state
+        for k in range(self.N):
+            if self.rate is not None:
+                step = self.rate * self.dT
+                u[k] = np.clip(u[k], xs[k, 3] - step, xs[k, 3] + step)
+            xs[k + 1] = self.model.step(*xs[k], u[k], self.dT)
+        return u, xs
+
+    def sub_states(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """States at the N·m+1 shooting nodes of feasible banks ``u`` (exact sub-arcs)."""
+        h = self.dT / self.m
+        out = np.empty((self.N * self.m + 1, 4))
+        out[0] = state
+        for j in range(self.N * self.m):
+            bank = u[j // self.m] if j % self.m == 0 else out[j, 3]
+            out[j + 1] = self.model.step(*out[j], bank, h)
+        return out
+
+    def select(self, state: np.ndarray, targets: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, int]]:
+        """Fill the slots: ``(nfz (3, Kn), nfz_active (Kn,), occ (2, Ko), counts)``.
+
+        NFZs within reach + R_i + margin, nearest first; occluders by the exactness test
+        of :meth:`Scene.near` (the rest contribute exactly 0), most relevant first. With
+        more candidates than slots the least relevant are left out (counted).
+        """
+        p = state[:2]
+        park = p + FAR
+        sc, o = self.scene, self.opts
+        nfz = np.tile(np.array([[park[0]], [park[1]], [0.0]]), (1, self.Kn))
+        active = np.zeros(self.Kn, bool)
+        dropped_n = dropped_o = 0
+        if self.Kn:
+            clear = np.linalg.norm(sc.nfz_centers - p, axis=1) - sc.nfz_radii
+            want = np.flatnonzero(clear < self.reach + max(o.nfz_margin, self.r_cr))
+            want = want[np.argsort(clear[want], kind="stable")]
+            dropped_n = max(0, len(want) - self.Kn)
+            self.nfz_slot_ids = assign_slots(self.nfz_slot_ids, list(want[:self.Kn]))
+            for s, i in enumerate(self.nfz_slot_ids):
+                if i is not None:
+                    nfz[:, s] = [*sc.nfz_centers[i], sc.nfz_radii[i]]
+                    active[s] = True
+        occ = np.tile(park[:, None], (1, self.Ko))
+        if self.Ko:
+            c1, r_sh = o.cost.c1, o.cost.r_sh
+            d_ot = np.linalg.norm(sc.occ_centers[:, None] - targets[None], axis=2).min(axis=1)
+            d_op = np.linalg.norm(sc.occ_centers - p, axis=1)
+            slackness = d_ot - (d_op + self.reach) / c1  # < R_sh: may contribute
+            want = np.flatnonzero(slackness < r_sh)
+            want = want[np.argsort(slackness[want], kind="stable")]
+            dropped_o = max(0, len(want) - self.Ko)
+            self.occ_slot_ids = assign_slots(self.occ_slot_ids, list(want[:self.Ko]))
+            for s, i in enumerate(self.occ_slot_ids):
+                if i is not None:
+                    occ[:, s] = sc.occ_centers[i]
+        return nfz, active, occ, {"nfz_dropped": dropped_n, "occ_dropped": dropped_o}
+
+    def params(self, targets: np.ndarray, nfz: np.ndarray, occ: np.ndarray,
+               partners: Sequence[np.ndarray]) -> np.ndarray:
+        parts = [targets.reshape(-1), nfz.T.reshape(-1), occ.T.reshape(-1)]
+        for q in range(self.n_partners):
+            if q < len(partners):
+                parts += [partners[q].reshape(-1), [1.0]]
+            else:
+                parts += [np.zeros(2 * self.N), [0.0]]
+        return np.concatenate(parts)
+
+    def exact_cost(self, xs: np.ndarray, stage: Any) -> float:
+        """Exact J_p (eq. 5.11) of states X_1 … X_N with the search planners' stage cost."""
+        return float(stage(xs[None, 1:], np.arange(self.N))[0] @ self.weights)
+
+    def greedy_guess(self, state: np.ndarray, stage: Any) -> tuple[np.ndarray, float]:
+        """The best constant-bank path of the greedy fallback: ``(banks (N,), J_p)``."""
+        k, _, cost = greedy_search(self.ac, state, self.fallback.banks, self.N, self.dT, stage,
+                                   self.weights)
+        return np.full(self.N, self.fallback.banks[k]), cost
+
+    def astar_guess(self, state: np.ndarray, stage: Any, near: Scene,
+                    targets: np.ndarray, paths: Sequence[np.ndarray]) -> tuple[np.ndarray, float]:
+        """The A* plan over the same J_p (b = ``astar_init``, admissible reach
+        heuristic, thesis 5.4.1): ``(banks (N,), J_p)``."""
+        assert self.astar_banks is not None
+        h = reach_heuristic(self.opts.cost, near, targets, self.weights, self.ac.speed * self.dT,
+                            paths, self.opts.w_ov)
+        seq, _, cost, _, _ = astar_search(self.ac, state, self.astar_banks, self.N, self.dT,
+                                          stage, self.weights, h, batch=16)
+        return self.astar_banks[np.asarray(seq)], cost
+
+    # ------------------------------------------------------------- receding horizon
+    def solve(self, step: Step) -> tuple[bool, np.ndarray, dict[str, Any], Stored | None]:
+        """Subclass: ``(ok, banks (N,), info, plan to store or None)``."""
+        raise NotImplementedError
+
+    def prepare(self, obs: Observation, partners: Sequence[tuple[np.ndarray, np.ndarray]] = ()
+                ) -> Step:
+        """Everything one decision needs: prediction, slots, parameters, initial guess."""
+        state = np.asarray(obs.uavs[self.k], float)
+        targets = self.predictor.predict(obs, self.times)
+        o = self.opts
+        near = self.scene.near(state[:2], self.reach, targets, self.r_cr, o.cost.r_sh, o.cost.c1)
+        paths = [resample_path(self.times, t, xy) for t, xy in partners] if o.w_ov > 0 else []
+        stage = self.fallback.stage_fn(targets, near, paths)
+        nfz, active, occ, counts = self.select(state, targets)
+        step = Step(obs.t, state, targets, stage, self.params(targets, nfz, occ, paths), nfz,
+                    active, occ, paths, counts)
+        if self.stored is not None:
+            step.shift = int(math.floor((obs.t - self.stored.t) / self.dT + 1e-9))
+            step.shifted = shift_plan(self.stored.u, step.shift)
+        guess = step.shifted
+        if guess is not None and getattr(o, "warm_start", True):
+            if self.stored.lam_x is not None:
+                step.duals = (self.stored.lam_x, self.stored.lam_g)
+        else:
+            step.init, guess = "hold", np.full(self.N, state[3])
+        step.guess_u, step.guess_x = self.rollout(state, guess)
+        seeds = []
+        if o.greedy_init:
+            seeds.append(("greedy", *self.greedy_guess(state, stage)))
+        if self.astar_banks is not None:
+            seeds.append(("astar", *self.astar_guess(state, stage, near, targets, paths)))
+        best = self.exact_cost(step.guess_x, stage)
+        for name, u, cost in seeds:
+            if cost < best:
+                best, step.init, step.duals = cost, name, None
+                step.guess_u, step.guess_x = self.rollout(state, u)
+        return step
+
+    def plan(self, obs: Observation, partners: Sequence[tuple[np.ndarray, np.ndarray]] = ()
+             ) -> Plan:
+        """One decision: prepare, solve, fall back if needed, guard (module docstring)."""
+        step = self.prepare(obs, partners)
+        state = step.state
+        t0 = time.perf_counter()
+        try:
+            ok, u, info, stored = self.solve(step)
+        except Exception as err:  # a solver fault must never end the flight
+            msg = str(err).strip().splitlines()
+            ok, u, stored = False, step.guess_u, None
+            info = {"status": f"exception:{type(err).__name__}", "iterations": 0,
+                    "error": msg[-1][:300] if msg else ""}
+        solve_ms = (time.perf_counter() - t0) * 1e3
+        if ok and not np.all(np.isfinite(u)):
+            ok, info = False, {**info, "status": "nan"}
+        info = {**info, **step.counts, "init": step.init, "solve_ms": solve_ms,
+                "solver_failures": int(not ok), "fallbacks": int(not ok)}
+        if ok:
+            u, xs = self.rollout(state, u)
+            self.stored = stored or Stored(obs.t, u)
+            self.stored.t, self.stored.u = obs.t, u
+        elif step.shifted is not None:
+            info["fallback"] = "shifted"
+            u, xs = self.rollout(state, step.shifted)
+        else:
+            info["fallback"] = "greedy"
+            u, _ = self.greedy_guess(state, step.stage)
+            u, xs = self.rollout(state, u)
+            self.stored = Stored(obs.t, u)
+        cost = self.exact_cost(xs, step.stage)
+        bank, over = guarded(self.guard, state, float(u[0]))
+        info.update(cost=cost, safety_overrides=over)
+        return Plan(bank, self.times, xs[1:, :2], cost, info)
+
+    def decide(self, obs: Observation) -> Decision:
+        p = self.plan(obs)
+        return Decision(p.bank, p.info)
+
+
+__all__ = ["FAR", "NLP_BANK_LIMIT", "MPCOptions", "MPCProblem", "Step", "Stored", "assign_slots",
+           "shift_plan"]

@@ -1,0 +1,295 @@
+"""Nonlinear MPC of the chapter-5 objective (CasADi): the continuous counterpart of greedy/A*.
+
+The problem, its slots, initial guesses, fallbacks and guard are those of
+:mod:`mpctrack.planners.mpc.core`; here it is transcribed as one NLP, built once per planner
+(an ``nlpsol`` Function), each decision only setting parameters, bounds and the initial
+guess (primal and dual shifted by the elapsed time; docs/architecture.md):
+
+* direct multiple shooting (:class:`Layout`): each interval δT is split into m =
+  ``nfz_substeps`` exact sub-arcs with the bank held, every sub-arc end a shooting node
+  X_j = (x, y, ψ, φ); gap constraints X_{j+1} − F(X_j, ·) = 0 with F the shared model's
+  exact arc step (``xp=CASADI``); one bank command per interval; X_0 pinned to the
+  measured state by its bounds;
+* |φ_cmd| ≤ φmax as bounds; with a bank-rate limit (the aircraft's or the planner's
+  ``bank_rate_max_deg``), |φ_cmd,k − φ_k| ≤ φ̇max·δT as stage constraints (φ is a state, so
+  the problem keeps the stage structure fatrop and hpipm exploit);
+* no-fly zones as hard constraints d_i ≥ R_i + ``nfz_margin`` at every node, optionally
+  softened (``nfz_slack`` = w_s > 0) by a slack s ≥ 0 per node and zone costing
+  w_s·(s + s²/2) — an exact penalty for w_s above the multipliers;
+* the cost J_p = Σ_i w_i J_i^d (eq. 5.7, 5.11) at the interval ends, with the smooth hinges.
+
+Solvers (option ``solver``, one planner): ``ipopt``; ``sqpmethod`` with a QP solver
+(``qpsol``: ``qrqp``, ``osqp``, ``hpipm``); ``fatrop`` (structure detected); ``rti`` —
+real-time iteration, one SQP step per decision from the shifted solution.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal
+
+import casadi
+import numpy as np
+
+from mpctrack.dynamics.xp import CASADI
+from mpctrack.planners.mpc.core import MPCOptions, MPCProblem, Step, Stored
+from mpctrack.problem.config import ConfigValueError, option
+from mpctrack.problem.registry import register_planner
+
+if TYPE_CHECKING:
+    from mpctrack.interfaces import Context
+
+RTI_OK = ("Solve_Succeeded", "Maximum_Iterations_Exceeded")
+
+
+@dataclass(frozen=True)
+class NMPCOptions(MPCOptions):
+    """Options of ``nmpc``: which CasADi solver optimises the NLP."""
+
+    solver: Literal["ipopt", "sqpmethod", "fatrop", "rti"] = option(
+        "ipopt | sqpmethod | fatrop | rti (one SQP step per decision)", default="ipopt")
+    qpsol: Literal["qrqp", "osqp", "hpipm"] = option(
+        "QP solver of sqpmethod and rti", default="qrqp")
+    convexify: Literal["eigen-reflect", "eigen-clip", "regularize"] = option(
+        "sqpmethod/rti Hessian convexification", default="eigen-reflect")
+    tol: float = option(
+        "tolerance: ipopt/fatrop tol; sqpmethod primal 10·tol (m), dual 100·tol", gt=0,
+        default=1e-6)
+    warm_start: bool = option(
+        "shift the previous solution, primal and dual (false: every solve starts cold, "
+        "holding the current bank with zero multipliers)",
+        default=True)
+
+
+# --------------------------------------------------------------------------- NMPC
+@dataclass
+class Layout:
+    """Where each stage's variables and constraints sit in the NLP vectors.
+
+    Shooting nodes j = 0 … N·m (m = ``nfz_substeps``), every interval δT split in m exact
+    sub-arcs with the bank held, so that every NFZ constraint bears on a state variable
+    (CasADi's sqpmethod convexification fails on constraints composed with the dynamics).
+    Stage j holds ``[X_j, bank_k if j = k·m, slacks_j if j ≥ 1]``; its constraints are
+    ``[rate, NFZ rows, gap X_{j+1} − F(X_j, ·)]`` (fatrop/hpipm stage order).
+    """
+
+    nw: int = 0
+    ng: int = 0
+    x: list[np.ndarray] = field(default_factory=list)  # per node: 4 indices
+    bank: list[int] = field(default_factory=list)  # per interval k
+    slack: list[np.ndarray] = field(default_factory=list)  # per node (empty at j = 0)
+    g_rate: list[int] = field(default_factory=list)
+    g_nfz: list[np.ndarray] = field(default_factory=list)  # per node (empty at j = 0)
+    g_gap: list[np.ndarray] = field(default_factory=list)  # per interval j < N·m
+    equality: list[bool] = field(default_factory=list)
+
+    def add_w(self, n: int) -> np.ndarray:
+        idx = np.arange(self.nw, self.nw + n)
+        self.nw += n
+        return idx
+
+    def add_g(self, n: int, eq: bool) -> np.ndarray:
+        idx = np.arange(self.ng, self.ng + n)
+        self.ng += n
+        self.equality += [eq] * n
+        return idx
+
+
+class NMPC(MPCProblem):
+    """CasADi NMPC of the chapter-5 objective (see the module docstring)."""
+
+    def __init__(self, ctx: Context, opts: NMPCOptions) -> None:
+        super().__init__(ctx, opts)
+        t0 = time.perf_counter()
+        nlp, self.lay = self._build_nlp()
+        self.solver = casadi.nlpsol("nmpc", *self._plugin(opts), nlp, self._solver_opts(opts))
+        self.build_s = time.perf_counter() - t0
+        self.lbx, self.ubx = self._bounds()
+        self.last: dict[str, np.ndarray] | None = None
+
+    # ------------------------------------------------------------------- building
+    def _build_nlp(self) -> tuple[dict[str, Any], Layout]:
+        """The multiple-shooting NLP, stage by stage (see :class:`Layout`)."""
+        N, m, Kn = self.N, self.m, self.Kn
+        h = self.dT / m
+        p = casadi.SX.sym("p", self.n_params())
+        tgt, nfz, occ, partners = self.split_params(p)
+        lay = Layout()
+        xs = [casadi.SX.sym(f"X_{j}", 4) for j in range(N * m + 1)]
+        w, g = [], []
+        cost = 0
+        for j in range(N * m + 1):
+            xj = xs[j]
+            w.append(xj)
+            lay.x.append(lay.add_w(4))
+            bank = xj[3]  # held bank inside an interval
+            if j % m == 0 and j < N * m:
+                bank = casadi.SX.sym(f"U_{j // m}")
+                w.append(bank)
+                lay.bank.append(int(lay.add_w(1)[0]))
+            sj = None
+            if j >= 1 and self.slack:
+                sj = casadi.SX.sym(f"S_{j}", Kn)
+                w.append(sj)
+                lay.slack.append(lay.add_w(Kn))
+                cost = cost + self.opts.nfz_slack * (casadi.sum1(sj) + 0.5 * casadi.sumsqr(sj))
+            else:
+                lay.slack.append(np.zeros(0, int))
+            if j < N * m:
+                x1, y1, psi1, b1 = self.model.step(xj[0], xj[1], xj[2], xj[3], bank, h, CASADI)
+                g.append(xs[j + 1] - casadi.vertcat(x1, y1, psi1, b1))
+                lay.g_gap.append(lay.add_g(4, True))
+            if j % m == 0 and j < N * m and self.rate is not None:
+                g.append(bank - xj[3])
+                lay.g_rate.append(int(lay.add_g(1, False)[0]))
+            if j >= 1 and Kn:
+                for s in range(Kn):  # d_i + slack ≥ R_i + margin (margin in lbg)
+                    d = casadi.sqrt((xj[0] - nfz[0, s]) ** 2 + (xj[1] - nfz[1, s]) ** 2 + 1e-6)
+                    g.append(d - nfz[2, s] + (sj[s] if sj is not None else 0))
+                lay.g_nfz.append(lay.add_g(Kn, False))
+            else:
+                lay.g_nfz.append(np.zeros(0, int))
+            if j >= 1 and j % m == 0:  # J_i^d at node k + 1 = j / m, eq. (5.7), (5.11)
+                k = j // m - 1
+                pxy = [(q[0, k], q[1, k], on) for q, on in partners]
+                cost = cost + self.weights[k] * self.stage_cost(xj[0], xj[1], xj[2], tgt[0, k],
+                                                                tgt[1, k], occ, pxy)
+        nlp = {"x": casadi.vertcat(*w), "p": p, "f": cost, "g": casadi.vertcat(*g)}
+        return nlp, lay
+
+    @staticmethod
+    def _plugin(opts: NMPCOptions) -> tuple[str]:
+        return ("sqpmethod",) if opts.solver == "rti" else (opts.solver,)
+
+    def _solver_opts(self, opts: NMPCOptions) -> dict[str, Any]:
+        common: dict[str, Any] = {"print_time": False}
+        if opts.solver == "ipopt":
+            ip = {"print_level": 0, "sb": "yes", "max_iter": opts.max_iter, "tol": opts.tol}
+            if opts.warm_start:
+                ip.update(warm_start_init_point="yes", warm_start_bound_push=1e-6,
+                          warm_start_mult_bound_push=1e-6, mu_init=1e-3)
+            return {**common, "ipopt": ip}
+        if opts.solver == "fatrop":
+            return {**common, "structure_detection": "auto", "equality": self.lay.equality,
+                    "fatrop": {"print_level": 0, "max_iter": opts.max_iter, "tol": opts.tol}}
+        qp: dict[str, Any] = {"error_on_fail": False}
+        if opts.qpsol == "qrqp":
+            qp.update(print_iter=False, print_header=False, print_info=False)
+        elif opts.qpsol == "osqp":
+            qp["osqp"] = {"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True,
+                          "max_iter": 10000}
+        max_iter = min(opts.max_iter, 1) if opts.solver == "rti" else opts.max_iter
+        return {**common, "qpsol": opts.qpsol, "qpsol_options": qp, "max_iter": max_iter,
+                "convexify_strategy": opts.convexify, "tol_pr": 10 * opts.tol,
+                "tol_du": 100 * opts.tol, "print_header": False, "print_iteration": False,
+                "print_status": False, "error_on_fail": False}
+
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lbx = np.full(self.lay.nw, -np.inf)
+        ubx = np.full(self.lay.nw, np.inf)
+        lbx[self.lay.bank], ubx[self.lay.bank] = -self.ac.bank_max, self.ac.bank_max
+        for idx in self.lay.slack:
+            lbx[idx] = 0.0
+        return lbx, ubx
+
+    def constraint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """lbg, ubg (empty NFZ slots are parked far away and stay satisfied)."""
+        lbg, ubg = np.zeros(self.lay.ng), np.zeros(self.lay.ng)
+        if self.rate is not None:
+            lbg[self.lay.g_rate], ubg[self.lay.g_rate] = -self.rate * self.dT, self.rate * self.dT
+        for idx in self.lay.g_nfz:
+            lbg[idx], ubg[idx] = self.opts.nfz_margin, np.inf
+        return lbg, ubg
+
+    # ------------------------------------------------------------------- solving
+    def pack(self, sub: np.ndarray, u: np.ndarray, nfz: np.ndarray) -> np.ndarray:
+        """Decision vector from sub-node states (N·m+1, 4), banks (N,) and NFZ slots; the
+        slacks are set to the least that makes the guess feasible."""
+        w = np.zeros(self.lay.nw)
+        w[np.stack(self.lay.x)] = sub
+        w[self.lay.bank] = u
+        if self.slack:
+            d = np.linalg.norm(sub[:, None, :2] - nfz[:2].T[None], axis=2)  # (nodes, Kn)
+            need = np.maximum(nfz[2][None] + self.opts.nfz_margin - d, 0.0)
+            for j, idx in enumerate(self.lay.slack):
+                if len(idx):
+                    w[idx] = need[j]
+        return w
+
+    def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(sub-node states (N·m+1, 4), banks (N,))`` of a decision vector."""
+        w = np.asarray(w, float).ravel()
+        return w[np.stack(self.lay.x)], w[self.lay.bank]
+
+    def _shift_duals(self, duals: tuple[np.ndarray, np.ndarray], shift: int
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Multipliers of the plan ``shift`` intervals ago, moved to the new stages."""
+        lam_x, lam_g = (np.array(d, float) for d in duals)
+        lay, jm = self.lay, shift * self.m
+        if shift > 0:
+            nodes = len(lay.x)
+            src = np.minimum(np.arange(nodes) + jm, nodes - 1)
+            new_x, new_g = np.zeros_like(lam_x), np.zeros_like(lam_g)
+            for groups, lam, new in ((lay.slack, lam_x, new_x), (lay.g_nfz, lam_g, new_g)):
+                for j in range(1, nodes):
+                    new[groups[j]] = lam[groups[src[j]]]
+            ints = np.minimum(np.arange(self.N) + shift, self.N - 1)
+            new_x[lay.bank] = lam_x[np.asarray(lay.bank)[ints]]
+            if lay.g_rate:
+                new_g[lay.g_rate] = lam_g[np.asarray(lay.g_rate)[ints]]
+            gaps = np.stack(lay.g_gap)
+            new_g[gaps] = lam_g[gaps[np.minimum(np.arange(len(gaps)) + jm, len(gaps) - 1)]]
+            lam_x, lam_g = new_x, new_g
+        lam_x[lay.x[0]] = 0.0  # X_0 is pinned: its multipliers are new
+        return lam_x, lam_g
+
+    def solve(self, step: Step) -> tuple[bool, np.ndarray, dict[str, Any], Stored | None]:
+        state = step.state
+        w0 = self.pack(self.sub_states(state, step.guess_u), step.guess_u, step.nfz)
+        lbx, ubx = self.lbx.copy(), self.ubx.copy()
+        lbx[self.lay.x[0]] = ubx[self.lay.x[0]] = state
+        lbg, ubg = self.constraint_bounds()
+        args: dict[str, Any] = dict(x0=w0, p=step.p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        if step.duals is not None and self.opts.warm_start:
+            args["lam_x0"], args["lam_g0"] = self._shift_duals(step.duals, step.shift)
+        sol = self.solver(**args)
+        try:
+            st = self.solver.stats()
+        except RuntimeError:  # CasADi leaves no status when an internal step fails
+            st = {"return_status": "internal_failure", "success": False}
+        w = np.asarray(sol["x"], float).ravel()
+        status = str(st.get("return_status", st.get("success")))
+        iters = int(st.get("iter_count", -1))
+        if self.opts.solver == "rti":  # one SQP step by design; 0 steps is a failure
+            ok = status == "Solve_Succeeded" or (status == RTI_OK[1] and iters >= 1)
+        else:
+            ok = bool(st.get("success", False))
+        if self.opts.solver == "fatrop":  # fatrop reports an integer code
+            status = "Solve_Succeeded" if ok else f"fatrop_{status}"
+        ok = ok and bool(np.all(np.isfinite(w)))
+        _, u = self.unpack(w)
+        self.last = {"w": w, "g": np.asarray(sol["g"], float).ravel(), "lbg": lbg, "ubg": ubg,
+                     "lbx": lbx, "ubx": ubx}
+        info = {"status": status, "iterations": iters, "nlp_cost": float(sol["f"])}
+        if self.slack:
+            info["slack_max_m"] = float(np.max(w[np.concatenate(self.lay.slack)], initial=0.0))
+        stored = Stored(0.0, u.copy(), np.asarray(sol["lam_x"], float).ravel(),
+                        np.asarray(sol["lam_g"], float).ravel())
+        return ok, u.copy(), info, stored
+
+
+@register_planner("nmpc", NMPCOptions)
+def _nmpc(ctx: Context, opts: NMPCOptions) -> NMPC:
+    """CasADi NMPC of the chapter-5 cost (ipopt | sqpmethod | fatrop | rti)."""
+    if opts.solver == "fatrop" and not casadi.has_nlpsol("fatrop"):
+        raise ConfigValueError("solver", "the installed CasADi has no fatrop plugin")
+    if opts.solver in ("sqpmethod", "rti") and not casadi.has_conic(opts.qpsol):
+        raise ConfigValueError("qpsol", f"the installed CasADi has no {opts.qpsol} plugin")
+    if opts.solver in ("sqpmethod", "rti") and opts.qpsol == "hpipm" and opts.nfz_slack > 0:
+        raise ConfigValueError("nfz_slack", "CasADi's hpipm interface mis-solves the QPs with "
+                                            "NFZ slacks (measured); use qrqp or nfz_slack = 0")
+    return NMPC(ctx, opts)
+
+
+__all__ = ["Layout", "NMPC", "NMPCOptions"]

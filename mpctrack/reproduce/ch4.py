@@ -1,0 +1,246 @@
+"""Thesis chapter 4 result tables: reactive guidance with poor sideways visibility.
+
+* ``table-4.1`` — visibility ratio of the spiral strategy and the literature baselines,
+  target static or on a straight line at 0.5 and 0.9 V_d (4.4.1, Table 4.1);
+* ``table-4.2`` — the spiral's visibility ratio against the SNR of white noise on η
+  (4.4.2, Table 4.2, eq. 4.10).
+
+Rows are built from :data:`METHODS` (Table 4.1) so that other methods join the table
+with one line each: add a planner variant of that name to the three ``ch4-static``,
+``ch4-line-50`` and ``ch4-line-90`` formulations and an entry ``(row, variant, None)``.
+The thesis's orderings are checked among the thesis's own rows only.
+
+The ``figures`` hooks draw Fig. 4.9 (the spiral at the three speeds: ground path over a
+window and the whole run in the target's frame, red dots where the target is not seen),
+Fig. 4.10 (visibility ratio and distance over time, static target), Fig. 4.11 (the
+baselines around a static target) and the noisy trajectories of Table 4.2.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mpctrack.reproduce.spec import Cell, TableSpec, register_table
+
+Means = Mapping[tuple[str, str], Mapping[str, float]]
+Check = Callable[[Means], tuple[str, bool]]
+VIS = "visibility_ratio"
+
+# ---------------------------------------------------------------------- Table 4.1
+
+SPEEDS = (("V_t = 0", "ch4-static"), ("V_t = 0.5 V_d", "ch4-line-50"),
+          ("V_t = 0.9 V_d", "ch4-line-90"))
+# (row, planner variant of the ch4 formulations, thesis visibility at the three speeds)
+METHODS: tuple[tuple[str, str, tuple[float, float, float] | None], ...] = (
+    ("Spiral (thesis)", "spiral", (0.97, 0.91, 0.82)),
+    ("SpiralIn [Rysdyk 2003]", "spiral-in", (0.97, 0.91, 0.82)),  # one row in the thesis
+    ("Two Arcs [Stolle & Rysdyk 2003]", "two-arcs", (0.78, 0.81, 0.97)),
+    ("Circle [Stolle & Rysdyk; Quigley; Rafi]", "circle", (0.67, 0.69, 0.81)),
+    ("Rose loitering mode [Lee et al. 2003]", "rose", (0.55, 0.60, 0.66)),
+    ("Target aim (η* = 0)", "target-aim", (0.51, 0.52, 0.55)),
+    # beyond the thesis's table
+    ("Spiral, last sighting only (4.1.1 as written)", "spiral-last-seen", None),
+    ("Rose with sinusoidal mode ≥ 0.7 V_d [Lee et al.]", "rose-sine", None),
+    ("NMPC, RTI, chapter-5 cost with J_f (ours)", "nmpc", None),
+    ("LTV-MPC, chapter-5 cost with J_f (ours)", "ltv", None),
+)
+THESIS_ROWS = tuple(row for row, _, thesis in METHODS if thesis is not None)
+SPIRAL, TWO_ARCS, AIM = THESIS_ROWS[0], THESIS_ROWS[2], THESIS_ROWS[-1]
+
+
+def _ranked(means: Means, col: str) -> list[tuple[str, float]]:
+    vals = [(row, means[(row, col)][VIS]) for row in THESIS_ROWS]
+    return sorted(vals, key=lambda rv: -rv[1])
+
+
+def _listing(ranked: list[tuple[str, float]]) -> str:
+    return "; ".join(f"{row.split(' [')[0].split(' (')[0]} {v:.1%}" for row, v in ranked)
+
+
+def best_at(row: str, col: str) -> Check:
+    """Thesis finding: ``row`` has the highest visibility in ``col`` among its rows."""
+    def check(means: Means) -> tuple[str, bool]:
+        ranked = _ranked(means, col)
+        return (f"{row.split(' [')[0]} best at {col} ({_listing(ranked)})",
+                ranked[0][0] == row)
+    return check
+
+
+def worst_at(row: str, col: str) -> Check:
+    """Thesis finding: ``row`` has the lowest visibility in ``col`` among its rows."""
+    def check(means: Means) -> tuple[str, bool]:
+        ranked = _ranked(means, col)
+        return f"{row} worst at {col} (last: {_listing(ranked[-2:])})", ranked[-1][0] == row
+    return check
+
+
+def _cells_41() -> dict[tuple[str, str], Cell]:
+    cells = {}
+    for row, variant, thesis in METHODS:
+        for k, (col, form) in enumerate(SPEEDS):
+            cells[(row, col)] = Cell(form, variant, {VIS: thesis[k]} if thesis else {})
+    return cells
+
+
+def figures_41(out: Any, quick: bool) -> list[Path]:
+    """Fig. 4.9, 4.10 and 4.11 from seed-0 runs of the table's variants."""
+    from mpctrack.experiments import plots
+    from mpctrack.problem.load import find_formulation
+    from mpctrack.sim.build import load_formulation
+    from mpctrack.sim.loop import simulate
+
+    out = Path(out)
+    duration = 300.0 if quick else None
+    forms = {f: load_formulation(find_formulation(f)) for _, f in SPEEDS}
+    runs = [simulate(forms[f], "spiral", duration=duration) for _, f in SPEEDS]
+    paths = [spiral_speeds_figure(runs, [c for c, _ in SPEEDS],
+                                  out / "table-4.1-fig4.9-spiral.png")]
+    paths.append(plots.visibility_timeline(runs[0], out / "table-4.1-fig4.10-spiral.png"))
+    fig, axes = plots.plt.subplots(2, 3, figsize=(15, 10))
+    for ax, (row, variant, _) in zip(axes.flat, METHODS[:6], strict=True):
+        res = simulate(forms["ch4-static"], variant, duration=duration)
+        plots.trajectory(res, ax=ax, title=f"{row}\nτ_vis {res.metrics[VIS]:.1%}")
+    fig.suptitle("Static target, front-180° camera (thesis Fig. 4.11)", fontsize=11)
+    paths.append(plots.save(fig, out / "table-4.1-fig4.11-static.png"))
+    return paths
+
+
+def spiral_speeds_figure(runs: list[Any], labels: list[str], path: Path,
+                         window: tuple[float, float] = (150.0, 270.0)) -> Path:
+    """Thesis Fig. 4.9: top, the ground path over ``window`` (s); bottom, the whole run in
+    the target's frame; red dots where the target is not seen."""
+    from mpctrack.experiments.plots import plt, save
+
+    fig, axes = plt.subplots(2, len(runs), figsize=(5 * len(runs), 10), squeeze=False)
+    for k, (res, label) in enumerate(zip(runs, labels, strict=True)):
+        log = res.log
+        seen = log.team_visible
+        t0, t1 = window if log.t[-1] > window[1] else (0.0, float(log.t[-1]))
+        sel = (log.t >= t0) & (log.t <= t1)
+        for ax, xy, title in (
+                (axes[0, k], log.uav[:, 0, :2], f"ground, t ∈ [{t0:.0f}, {t1:.0f}] s"),
+                (axes[1, k], log.uav[:, 0, :2] - log.target[:, :2], "target's frame, whole run")):
+            mask = sel if ax is axes[0, k] else np.ones_like(sel)
+            path_xy = np.where((seen & mask)[:, None], xy, np.nan)
+            ax.plot(path_xy[:, 0], path_xy[:, 1], color="tab:blue", lw=0.8, label="target seen")
+            lost = xy[~seen & mask]
+            ax.plot(lost[:, 0], lost[:, 1], ".", color="tab:red", ms=2.5, label="not seen")
+            if ax is axes[0, k]:
+                ax.plot(log.target[sel, 0], log.target[sel, 1], "k-", lw=1.2, label="target")
+            else:
+                ax.plot(0, 0, "k*", ms=10, label="target")
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_title(f"{label}: {title}\nτ_vis {res.metrics[VIS]:.1%} (whole run)",
+                         fontsize=9)
+            ax.legend(loc="upper right", fontsize=7)
+    fig.suptitle("Spiral strategy at three target speeds (thesis Fig. 4.9)", fontsize=11)
+    return save(fig, path)
+
+
+register_table(TableSpec(
+    name="table-4.1",
+    title="Visibility ratio with poor sideways visibility, three target speeds",
+    thesis_ref="4.4.1, Table 4.1",
+    metrics=(VIS,),
+    rows=tuple(row for row, _, _ in METHODS),
+    columns=tuple(col for col, _ in SPEEDS),
+    cells=_cells_41(),
+    checks=(best_at(SPIRAL, SPEEDS[0][0]), best_at(SPIRAL, SPEEDS[1][0]),
+            best_at(TWO_ARCS, SPEEDS[2][0]),
+            *(worst_at(AIM, col) for col, _ in SPEEDS)),
+    seeds=3, quick_seeds=1, quick_duration=200.0,
+    figures=figures_41,
+    notes=("Camera: front 180° (α_max + ‖FOV‖/2 = π/2), D_max = 150 m; UAV 10 m/s, 80 m, "
+           "φmax = 30°; 600 s from 120 m off the target (formulations `ch4-static`, "
+           "`ch4-line-50`, `ch4-line-90`, every choice commented there). Each method's "
+           "parameters: best mean over the three speeds on a small grid of its own (listed "
+           "in the formulations). Without sensor noise every run is deterministic, so the "
+           "seeds repeat one run (CI 0). The thesis gives Spiral and SpiralIn one row; the "
+           "last four rows are beyond the thesis's table."),
+))
+
+
+# ---------------------------------------------------------------------- Table 4.2
+
+SNRS = (("none", "no-noise", 0.69), ("25.8", "snr-25.8", 0.63), ("10", "snr-10", None),
+        ("3", "snr-3", None), ("1", "snr-1", None), ("0.7", "snr-0.7", 0.51),
+        ("0.4", "snr-0.4", 0.41))
+NOISE_ROWS = (("spiral, V_t = 0.5 V_d (the thesis's setup, our choice)", "ch4-noise-50", True),
+              ("spiral, V_t = 0 (Table 4.1 static target)", "ch4-noise-static", False))
+
+
+def decreasing(row: str) -> Check:
+    """Thesis finding: visibility falls as the SNR falls (over the thesis's columns)."""
+    cols = [c for c, _, thesis in SNRS if thesis is not None]
+
+    def check(means: Means) -> tuple[str, bool]:
+        vals = [means[(row, c)][VIS] for c in cols]
+        text = ", ".join(f"SNR {c}: {v:.1%}" for c, v in zip(cols, vals, strict=True))
+        return (f"{row.split(' (')[0]}: visibility decreases with the SNR ({text})",
+                all(a > b for a, b in zip(vals, vals[1:], strict=False)))
+    return check
+
+
+def below_one_collapses(row: str) -> Check:
+    """Thesis finding (4.4.2): under SNR 1 the pursuit deteriorates (here: loses over a
+    quarter of the noise-free visibility at SNR 0.4)."""
+    def check(means: Means) -> tuple[str, bool]:
+        clean, worst = means[(row, "none")][VIS], means[(row, "0.4")][VIS]
+        return (f"{row.split(' (')[0]}: SNR 0.4 loses more than a quarter of the noise-free "
+                f"visibility ({worst:.1%} vs {clean:.1%})", worst < 0.75 * clean)
+    return check
+
+
+def figures_42(out: Any, quick: bool) -> list[Path]:
+    """The spiral's paths in the target's frame at the thesis's four SNRs (seed 0)."""
+    from mpctrack.experiments.plots import plt, save
+    from mpctrack.problem.load import find_formulation
+    from mpctrack.sim.build import load_formulation
+    from mpctrack.sim.loop import simulate
+
+    out = Path(out)
+    duration = 300.0 if quick else None
+    paths = []
+    for row, form_name, _ in NOISE_ROWS:
+        form = load_formulation(find_formulation(form_name))
+        shown = [(c, v) for c, v, thesis in SNRS if thesis is not None]
+        fig, axes = plt.subplots(1, len(shown), figsize=(5 * len(shown), 5))
+        for ax, (col, variant) in zip(axes, shown, strict=True):
+            res = simulate(form, variant, duration=duration)
+            log = res.log
+            rel = log.uav[:, 0, :2] - log.target[:, :2]
+            seen = log.team_visible
+            ax.plot(*np.where(seen[:, None], rel, np.nan).T, color="tab:blue", lw=0.7)
+            ax.plot(rel[~seen, 0], rel[~seen, 1], ".", color="tab:red", ms=2)
+            ax.plot(0, 0, "k*", ms=10)
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_title(f"SNR {col}: τ_vis {res.metrics[VIS]:.1%}", fontsize=9)
+        fig.suptitle(f"{row}: UAV path in the target's frame, red where not seen (Table 4.2)",
+                     fontsize=10)
+        paths.append(save(fig, out / f"table-4.2-{form_name}.png"))
+    return paths
+
+
+register_table(TableSpec(
+    name="table-4.2",
+    title="Spiral visibility ratio against the sensor's SNR (white noise on η)",
+    thesis_ref="4.4.2, Table 4.2, eq. 4.10",
+    metrics=(VIS,),
+    rows=tuple(row for row, _, _ in NOISE_ROWS),
+    columns=tuple(col for col, _, _ in SNRS),
+    cells={(row, col): Cell(form, variant, {VIS: thesis} if thesis is not None and own else {})
+           for row, form, own in NOISE_ROWS for col, variant, thesis in SNRS},
+    checks=tuple(c(row) for row, _, _ in NOISE_ROWS for c in (decreasing, below_one_collapses)),
+    seeds=10, quick_seeds=3,
+    figures=figures_42,
+    notes=("Noise: white Gaussian noise added to the measured η, mean |noise| = A_signal/√SNR "
+           "(eq. 4.10), A_signal the running mean of |η|; η comes from the image coordinates "
+           "(eq. 4.4) of a camera with a focal length. 4.4.2 does not say which setup gave "
+           "its noise-free 69% (Table 4.1 has 97%); we use the Table 4.1 target at 0.5 V_d, "
+           "whose noise-free spiral is the nearest to 69% (formulation `ch4-noise-50`), and "
+           "show the static target beside it. Columns 10, 3 and 1 are ours."),
+))

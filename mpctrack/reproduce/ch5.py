@@ -1,0 +1,404 @@
+"""Thesis chapter 5 result tables: predictive greedy and A* search (5.5), two UAVs (5.6).
+
+* ``prelim-5.5`` — the preliminary run: a neutral target on a large circle (A* 142,
+  Greedy 245);
+* ``table-5.1`` / ``5.2`` / ``5.3`` — very simple, medium and complex road networks (and,
+  in 5.1, the off-road evader), greedy vs A*, with and without target prediction;
+* ``table-5.4`` — derived from 5.1–5.3 (see its notes: the thesis's printed Table 5.4 is
+  the *benefit of prediction*, no-prediction − prediction, although captioned
+  "Greedy − A*");
+* ``table-5.5`` — visibility loss with one UAV, one plus a randomly moving one, and two
+  hierarchical UAVs.
+
+The thesis's score V_is = 100·T_lost/T_total + Σ flags (5.5.1) — lower is better. Its
+absolute values (118–324) cannot be percentages plus a few flags; they depend on unstated
+parameters, so what we reproduce is the experiment, the metric and the ordering of the
+methods (REPRODUCTION.md). Rows marked "(ours)" go beyond the thesis.
+
+``python -m mpctrack.reproduce.ch5`` measures the bifurcations and obstacles the target meets
+per hour in each road world (the thesis's measure of road complexity).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mpctrack.reproduce.spec import Cell, TableSpec, register_table
+
+Means = Mapping[tuple[str, str], Mapping[str, float]]
+# Method columns and the planner-variant prefix each uses in the ch5 formulations. To add
+# a method (e.g. NMPC), add it here and give every ch5 formulation its "<prefix>-pred",
+# "<prefix>-none", … variants (the thesis has numbers for Greedy and A* only).
+METHODS = (("Greedy", "greedy"), ("A*", "astar"), ("NMPC", "nmpc"), ("LTV-MPC", "ltv"))
+COLUMNS = tuple(label for label, _ in METHODS)
+KIND = dict(METHODS)
+THESIS_COLUMNS = ("Greedy", "A*")  # the order of the thesis's number pairs below
+# 1 h runs in the formulations (thesis: "about one hour"); quick: 150 s, 2 seeds (a first
+# look for a newcomer: `reproduce all --quick` must finish in 3 minutes on 2 cores)
+RUNS = dict(seeds=5, quick_seeds=2, quick_duration=150.0)
+
+PRED, NONE = "Road + target prediction", "Road + no target prediction"
+THESIS_MID = "Road + midpoint exactly as the thesis (ours: no dead reckoning)"
+PATH = "Road + road-path prediction (ours)"
+OFF_PRED, OFF_NONE = "Off-road + target prediction", "Off-road + no target prediction"
+ROAD_ROWS = (PRED, NONE, THESIS_MID, PATH)
+ROAD_VARIANT = {PRED: "pred", NONE: "none", THESIS_MID: "pred-thesis", PATH: "path"}
+
+# thesis scores V_is: Tables 5.1-5.3 (Greedy, A*)
+THESIS = {
+    "simple": {PRED: (133.2, 118.2), NONE: (167.2, 145.7), OFF_PRED: (194.7, 139.2),
+               OFF_NONE: (183.0, 120.0)},
+    "medium": {PRED: (155.2, 143.2), NONE: (205.7, 206.1)},
+    "complex": {PRED: (310.1, 150.2), NONE: (324.3, 221.5)},
+}
+WORLDS = {"simple": "ch5-road-simple", "medium": "ch5-road-medium",
+          "complex": "ch5-road-complex"}
+
+DEAD_RECKONING_NOTE = (
+    "Our UAV knows only the target's last sighting (docs/architecture.md), where the thesis's was "
+    "given \"the actual target position\" (5.5.1): a target lost behind a dome would "
+    "otherwise be lost for good. So every variant dead-reckons a hidden target's "
+    "sighting at its last seen velocity — along the roads for the road predictors, "
+    "straight on (for at most 10 s off-road) for \"no prediction\"; the row \"midpoint "
+    "exactly as the thesis\" switches that off.")
+BIMODAL_NOTE = (
+    "Runs are bimodal: the UAV either keeps the target (τ_vis ≈ 94–98%) or, now and "
+    "then, loses it for good — a hidden target whose estimate went down the wrong road "
+    "(1 crossroads in 5 is taken at random) — and one such run moves a cell's mean by "
+    "several points; per-seed metrics are in results.jsonl.")
+
+
+def _thesis_score(value: float | None) -> dict[str, float]:
+    return {} if value is None else {"score": value}
+
+
+def _thesis_pair(pair: tuple[float, float] | None, col: str) -> dict[str, float]:
+    """The thesis's (Greedy, A*) number for column ``col`` (none for other methods)."""
+    if pair is None or col not in THESIS_COLUMNS:
+        return {}
+    return _thesis_score(pair[THESIS_COLUMNS.index(col)])
+
+
+def _road_cells(world: str) -> dict[tuple[str, str], Cell]:
+    cells = {}
+    for row in ROAD_ROWS:
+        for col in COLUMNS:
+            cells[(row, col)] = Cell(WORLDS[world], f"{KIND[col]}-{ROAD_VARIANT[row]}",
+                                     _thesis_pair(THESIS[world].get(row), col))
+    return cells
+
+
+# ------------------------------------------------------------------------ checks
+def _astar_beats_greedy(row: str, metric: str = "score"):  # noqa: ANN202 - a check
+    def check(means: Means) -> tuple[str, bool]:
+        g, a = means[(row, "Greedy")][metric], means[(row, "A*")][metric]
+        return f"A* ≤ Greedy, {row} ({a:.2f} vs {g:.2f})", a <= g
+    return check
+
+
+def _prediction_helps(pred: str, none: str, col: str, better: bool = True):  # noqa: ANN202
+    def check(means: Means) -> tuple[str, bool]:
+        p, n = means[(pred, col)]["score"], means[(none, col)]["score"]
+        if better:
+            return f"{col}: prediction helps ({pred} {p:.2f} < {none} {n:.2f})", p < n
+        return f"{col}, off-road: no prediction beats prediction (thesis; {n:.2f} vs " \
+               f"{p:.2f})", n < p
+    return check
+
+
+def _road_checks(rows: tuple[str, ...]) -> tuple[Any, ...]:
+    return tuple([_astar_beats_greedy(r) for r in rows]
+                 + [_prediction_helps(PRED, NONE, c) for c in COLUMNS])
+
+
+# ------------------------------------------------------------------------ figures
+def _figure(formulation: str, planner: str, out: Path, duration: float, title: str) -> Path:
+    from mpctrack.experiments import plots
+    from mpctrack.problem.load import find_formulation
+    from mpctrack.sim.build import load_formulation
+    from mpctrack.sim.loop import simulate
+
+    res = simulate(load_formulation(find_formulation(formulation)), planner, seed=0,
+                   duration=duration)
+    m = res.metrics
+    plots.trajectory(res, out, title=f"{title}\n{formulation} · {planner} · seed 0 · "
+                                     f"{duration:.0f} s · τ_vis {100 * m['visibility_ratio']:.1f}%"
+                                     f" · NFZ incursions {m['nfz_incursions']}")
+    return out
+
+
+def _fig_5_15(out_dir: Any, quick: bool) -> list[Path]:
+    return [_figure("ch5-road-simple", "greedy-pred", Path(out_dir) / "fig-5.15-road.png",
+                    150.0 if quick else 400.0,
+                    "Fig. 5.15: the UAV pursuing the target on a road (greedy)")]
+
+
+def _fig_5_18(out_dir: Any, quick: bool) -> list[Path]:
+    return [_figure("ch5-team-2uav", "hierarchical", Path(out_dir) / "fig-5.18-two-uavs.png",
+                    120.0 if quick else 300.0,
+                    "Fig. 5.18: two UAVs (hierarchical) chasing an evasive target")]
+
+
+def _fig_prelim(out_dir: Any, quick: bool) -> list[Path]:
+    return [_figure("ch5-prelim", "astar", Path(out_dir) / "prelim-5.5-astar.png",
+                    120.0 if quick else 300.0, "5.5.1 preliminary run: A*")]
+
+
+# ------------------------------------------------------------------------ tables
+register_table(TableSpec(
+    name="prelim-5.5",
+    title="preliminary run: neutral target on a large circle",
+    thesis_ref="5.5.1 \"Preliminary Simulations\" (90 min; A* 142, Greedy 245)",
+    metrics=("score", "visibility_ratio"),
+    rows=("Target on a circle, UAV within 100 m",),
+    columns=COLUMNS,
+    cells={("Target on a circle, UAV within 100 m", c): Cell("ch5-prelim", KIND[c],
+                                                            _thesis_pair((245.0, 142.0), c))
+           for c in COLUMNS},
+    checks=(_astar_beats_greedy("Target on a circle, UAV within 100 m"),),
+    notes=("Greedy: D = 41 constant-bank paths; A*: b = 6 bank values per node (the "
+           "thesis's \"cropped to 6\"), both over N = 6 steps of 2 s, the same J_i^d "
+           "(R_max = 100 m, camera range 100 m). 90 min runs (quick: 150 s). The run is "
+           "deterministic — the circle target and both planners draw no random numbers — "
+           "so two seeds repeat one run (hence CI ± 0)."),
+    figures=_fig_prelim,
+    duration=None, seeds=2, quick_seeds=1, quick_duration=150.0,
+))
+
+_t51_cells = _road_cells("simple")
+for _row, _v in ((OFF_PRED, "pred"), (OFF_NONE, "none")):
+    for _c in COLUMNS:
+        _t51_cells[(_row, _c)] = Cell("ch5-offroad", f"{KIND[_c]}-{_v}",
+                                      _thesis_pair(THESIS["simple"][_row], _c))
+
+register_table(TableSpec(
+    name="table-5.1",
+    title="very simple road network, and the off-road evader",
+    thesis_ref="Table 5.1 (about 60 bifurcations and 200 obstacles met per hour)",
+    metrics=("score", "visibility_ratio"),
+    rows=(*ROAD_ROWS, OFF_PRED, OFF_NONE),
+    columns=COLUMNS,
+    cells=_t51_cells,
+    checks=(*_road_checks((PRED, NONE, OFF_PRED, OFF_NONE)),
+            _prediction_helps(OFF_PRED, OFF_NONE, "Greedy", better=False),
+            _prediction_helps(OFF_PRED, OFF_NONE, "A*", better=False)),
+    notes=("Road rows: ch5-road-simple (stealthy target, eq. 5.13; ~60 bifurcations and "
+           "~210 obstacles met per hour, measured by `python -m mpctrack.reproduce.ch5`). "
+           "Off-road rows: ch5-offroad (evader doing greedy on J_i^t, eq. 5.9); its "
+           "prediction is greedy on the target's own J_i^t with the target's weights (the "
+           "thesis's rational-player assumption). " + DEAD_RECKONING_NOTE + " "
+           + BIMODAL_NOTE),
+    figures=_fig_5_15,
+    **RUNS,
+))
+
+register_table(TableSpec(
+    name="table-5.2",
+    title="medium complexity road network",
+    thesis_ref="Table 5.2 (120 bifurcations and 200 obstacles)",
+    metrics=("score", "visibility_ratio"),
+    rows=ROAD_ROWS,
+    columns=COLUMNS,
+    cells=_road_cells("medium"),
+    checks=_road_checks((PRED, NONE)),
+    notes=("ch5-road-medium: every node of the 9 × 9 grid kept (~115 bifurcations and "
+           "~195 obstacles met per hour, measured). " + DEAD_RECKONING_NOTE + " "
+           + BIMODAL_NOTE),
+    **RUNS,
+))
+
+register_table(TableSpec(
+    name="table-5.3",
+    title="complex road network",
+    thesis_ref="Table 5.3 (120 bifurcations and 300 obstacles)",
+    metrics=("score", "visibility_ratio"),
+    rows=ROAD_ROWS,
+    columns=COLUMNS,
+    cells=_road_cells("complex"),
+    checks=_road_checks((PRED, NONE)),
+    notes=("ch5-road-complex: the medium network with more domes (~115 bifurcations and "
+           "~300 obstacles met per hour, measured). " + DEAD_RECKONING_NOTE + " "
+           + BIMODAL_NOTE),
+    **RUNS,
+))
+
+
+# ------------------------------------------------------------------- table 5.4
+T54_ROWS = tuple(f"{w.capitalize()} · {lab}" for w in WORLDS for lab in ("prediction",
+                                                                         "no prediction"))
+# printed Table 5.4 (captioned "Greedy − A*"); it equals no-prediction − prediction
+T54_PRINTED = {"simple": (34.0, 27.5), "medium": (50.5, 64.9), "complex": (14.2, 71.3)}
+
+
+def _t54_cells() -> dict[tuple[str, str], Cell]:
+    cells = {}
+    for w in WORLDS:
+        for lab, row in (("prediction", PRED), ("no prediction", NONE)):
+            for col in COLUMNS:
+                cells[(f"{w.capitalize()} · {lab}", col)] = Cell(
+                    WORLDS[w], f"{KIND[col]}-{ROAD_VARIANT[row]}",
+                    _thesis_pair(THESIS[w][row], col))
+    return cells
+
+
+def _benefit(means: Means, w: str, col: str) -> float:
+    return means[(f"{w.capitalize()} · no prediction", col)]["score"] - \
+        means[(f"{w.capitalize()} · prediction", col)]["score"]
+
+
+def _t54_derive(means: Means) -> str:
+    lines = ["Benefit of prediction, score(no prediction) − score(prediction) — what the "
+             "thesis's Table 5.4 prints:", "",
+             "| road network | Greedy thesis | Greedy ours | A* thesis | A* ours |",
+             "|---|---|---|---|---|"]
+    for w in WORLDS:
+        g, a = T54_PRINTED[w]
+        lines.append(f"| {w} | {g:.1f} | {_benefit(means, w, 'Greedy'):.2f} | {a:.1f} | "
+                     f"{_benefit(means, w, 'A*'):.2f} |")
+    lines += ["", "Greedy − A* score, derived from Tables 5.1–5.3 (what the caption says):",
+              "", "| road network | with prediction thesis | ours | without prediction "
+                  "thesis | ours |", "|---|---|---|---|---|"]
+    for w in WORLDS:
+        row = [w]
+        for lab, trow in (("prediction", PRED), ("no prediction", NONE)):
+            g, a = THESIS[w][trow]
+            key = f"{w.capitalize()} · {lab}"
+            ours = means[(key, "Greedy")]["score"] - means[(key, "A*")]["score"]
+            row += [f"{g - a:.1f}", f"{ours:.2f}"]
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def _benefit_grows(col: str):  # noqa: ANN202 - a check
+    def check(means: Means) -> tuple[str, bool]:
+        b = [_benefit(means, w, col) for w in WORLDS]
+        return (f"{col}: the benefit of prediction grows with road complexity (simple "
+                f"{b[0]:.2f}, medium {b[1]:.2f}, complex {b[2]:.2f})", b[0] < b[1] < b[2])
+    return check
+
+
+def _benefit_complex_over_simple(col: str):  # noqa: ANN202 - a check
+    def check(means: Means) -> tuple[str, bool]:
+        s, c = _benefit(means, "simple", col), _benefit(means, "complex", col)
+        return f"{col}: prediction helps more on the complex network than on the simple " \
+               f"one ({c:.2f} vs {s:.2f})", c > s
+    return check
+
+
+register_table(TableSpec(
+    name="table-5.4",
+    title="Greedy − A* and the benefit of prediction across road complexities",
+    thesis_ref="Table 5.4, derived from Tables 5.1–5.3",
+    metrics=("score",),
+    rows=T54_ROWS,
+    columns=COLUMNS,
+    cells=_t54_cells(),
+    derive=_t54_derive,
+    checks=(_benefit_complex_over_simple("Greedy"), _benefit_complex_over_simple("A*"),
+            _benefit_grows("A*")),
+    notes=("The thesis captions Table 5.4 \"Greedy − A* score differences\", but its "
+           "numbers are the *no-prediction − prediction* differences of Tables 5.1–5.3 "
+           "per method (e.g. simple, greedy: 167.2 − 133.2 = 34.0; complex, A*: 221.5 − "
+           "150.2 = 71.3; medium, A*: 206.1 − 143.2 = 62.9, printed 64.9). We print both: "
+           "the benefit of prediction, beside the printed numbers, and greedy − A*, beside "
+           "the values derived from 5.1–5.3. The cells are those of Tables 5.1–5.3 (the "
+           "runs are shared when tables run together)."),
+    **RUNS,
+))
+
+
+# ------------------------------------------------------------------- table 5.5
+T55_ROW = "Vis Loss (sec)"
+T55_COLS = ("1 UAV", "2 UAVs (UAV2: Random)", "2 UAVs (UAV2: Hierarchical)",
+            "1 UAV (NMPC)", "2 UAVs (Hierarchical, NMPC)", "1 UAV (LTV-MPC)",
+            "2 UAVs (Hierarchical, LTV-MPC)")  # the last four: ours, beyond the thesis
+
+
+def _less_loss(a: str, b: str):  # noqa: ANN202 - a check
+    def check(means: Means) -> tuple[str, bool]:
+        x, y = means[(T55_ROW, a)]["vis_loss_s"], means[(T55_ROW, b)]["vis_loss_s"]
+        return f"{a} loses the target for less time than {b} ({x:.1f} s vs {y:.1f} s)", x < y
+    return check
+
+
+register_table(TableSpec(
+    name="table-5.5",
+    title="one UAV, one plus a random UAV, two hierarchical UAVs",
+    thesis_ref="Table 5.5 (5.6.3: losses of 93, 69 and 48 s)",
+    metrics=("vis_loss_s", "visibility_ratio"),
+    rows=(T55_ROW,),
+    columns=T55_COLS,
+    cells={
+        (T55_ROW, T55_COLS[0]): Cell("ch5-team-1uav", "astar", {"vis_loss_s": 93.0}),
+        (T55_ROW, T55_COLS[1]): Cell("ch5-team-2uav", "leader-random", {"vis_loss_s": 69.0}),
+        (T55_ROW, T55_COLS[2]): Cell("ch5-team-2uav", "hierarchical", {"vis_loss_s": 48.0}),
+        (T55_ROW, T55_COLS[3]): Cell("ch5-team-1uav", "nmpc"),
+        (T55_ROW, T55_COLS[4]): Cell("ch5-team-2uav", "hierarchical-nmpc"),
+        (T55_ROW, T55_COLS[5]): Cell("ch5-team-1uav", "ltv"),
+        (T55_ROW, T55_COLS[6]): Cell("ch5-team-2uav", "hierarchical-ltv"),
+    },
+    checks=(_less_loss(T55_COLS[2], T55_COLS[1]), _less_loss(T55_COLS[1], T55_COLS[0]),
+            _less_loss(T55_COLS[2], T55_COLS[0])),
+    notes=("The off-road arena of ch5-offroad with an evader hiding from the nearest UAV "
+           "(J_sh^t, eq. 5.15); team visibility is the OR (eq. 5.17). UAV I: A* "
+           "without prediction; hierarchical UAV II: A* against UAV I's plan with the "
+           "no-overlap term w_ov·J_ov (5.6.1); random UAV II: pseudo-random arcs. The "
+           "thesis does not give its run length, so its seconds and ours are not on one "
+           "scale: compare the ordering (thesis: 50% and 34% less loss than one UAV). "
+           "Ours: 1 h runs (quick: 150 s). " + DEAD_RECKONING_NOTE),
+    figures=_fig_5_18,
+    **RUNS,
+))
+
+
+# ---------------------------------------------------------- road complexity measure
+def encounters(result: Any, obstacle_gap: float = 30.0) -> dict[str, float]:
+    """Bifurcations and obstacles the target meets per hour in a run (thesis 5.5.1).
+
+    A bifurcation is met when the target passes within 3 m of a crossroads node; an
+    obstacle when the target comes within ``obstacle_gap`` m of its edge (each approach
+    counted once).
+    """
+    world, log = result.formulation.world, result.log
+    xy = log.target[:, :2]
+    hours = len(log.t) * result.formulation.sim.dt / 3600.0
+
+    def approaches(near: np.ndarray) -> int:
+        return int(near[0].sum() + np.sum(near[1:] & ~near[:-1]))
+
+    out: dict[str, float] = {}
+    cross = world.crossroads()
+    if cross:
+        pos = world.road_positions()[cross]
+        out["bifurcations_per_h"] = approaches(
+            np.linalg.norm(xy[:, None] - pos[None], axis=2) < 3.0) / hours
+    centers, radii, _ = world.occluder_discs()
+    if len(radii):
+        gap = np.linalg.norm(xy[:, None] - centers[None], axis=2) - radii[None]
+        out["obstacles_per_h"] = approaches(gap < obstacle_gap) / hours
+    return out
+
+
+def main() -> None:  # pragma: no cover - a measuring script
+    from mpctrack.problem.load import find_formulation
+    from mpctrack.sim.build import load_formulation
+    from mpctrack.sim.loop import simulate
+
+    for name in WORLDS.values():
+        form = load_formulation(find_formulation(name))
+        w = form.world
+        for seed in range(3):
+            res = simulate(form, "astar-pred", seed=seed, duration=3600.0)
+            enc = encounters(res)
+            print(f"{name} seed {seed}: {len(w.crossroads())} crossroads, "
+                  f"{w.n_occluders} domes, {len(w.nfz_radii)} NFZs; met per hour: "
+                  f"{enc['bifurcations_per_h']:.0f} bifurcations, "
+                  f"{enc['obstacles_per_h']:.0f} obstacles", flush=True)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

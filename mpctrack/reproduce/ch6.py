@@ -1,0 +1,218 @@
+"""Thesis chapter 6 result tables: board games against a utility-maximising evader.
+
+* ``table-6.1`` — low obstacle density (Table 6.1, Fig. 6.17);
+* ``table-6.2`` — high obstacle density (Table 6.2, Fig. 6.18);
+* ``table-6.3`` — medium density, the first series of 6.9.2 (Fig. 6.15; the thesis gives
+  it in the text, not as a table);
+* ``table-6.4`` — two pursuers (6.9.3, Fig. 6.19) against one on the same map.
+
+Each table has the thesis's columns, the random-arcs test case, and columns beyond the
+thesis: the LP mixed equilibrium (and, for one pursuer, the local alpha-beta minimax of
+6.5.2). The thesis's numbers are those of its Paparazzi simulations, whose arenas,
+airframe and weights it does not give; ours come from the ``ch6-*`` formulations (every
+choice commented there). The ``figures`` hook draws a payoff landscape like Fig. 6.16.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from mpctrack.reproduce.spec import Cell, TableSpec, register_table
+
+METRICS = ("visibility_ratio", "vis_loss_s")
+QUICK = dict(seeds=10, quick_seeds=2, quick_duration=120.0)  # quick: a first look, not a result
+SINGLE_COLUMNS = ("Nash", "Minimax", "Utility max", "Random (test case)", "Mixed LP",
+                  "Local minimax")
+SINGLE_PLANNERS = dict(zip(SINGLE_COLUMNS, ("nash", "minimax", "utility", "random", "mixed",
+                                            "local-minimax"), strict=True))
+Means = Mapping[tuple[str, str], Mapping[str, float]]
+
+
+def _thesis(vis: float | None, loss: float | None) -> dict[str, float]:
+    out = {}
+    if vis is not None:
+        out["visibility_ratio"] = vis
+    if loss is not None:
+        out["vis_loss_s"] = loss
+    return out
+
+
+def _above_random(row: str, col: str):  # noqa: ANN202 - a check
+    def check(means: Means) -> tuple[str, bool]:
+        a = means[(row, col)]["visibility_ratio"]
+        r = means[(row, "Random (test case)")]["visibility_ratio"]
+        return f"{col} sees the evader more than the random test case ({a:.1%} vs {r:.1%})", \
+            a > r
+    return check
+
+
+def _best(row: str, col: str, among: tuple[str, ...]):  # noqa: ANN202 - a check
+    def check(means: Means) -> tuple[str, bool]:
+        vals = {c: means[(row, c)]["visibility_ratio"] for c in among}
+        best = max(vals, key=vals.get)
+        text = ", ".join(f"{c} {v:.1%}" for c, v in vals.items())
+        return f"thesis: {col} is the best of {', '.join(among)} ({text})", best == col
+    return check
+
+
+def _single_table(name: str, title: str, ref: str, formulation: str, row: str,
+                  thesis: Mapping[str, dict[str, float]], best: str) -> TableSpec:
+    cells = {(row, col): Cell(formulation, SINGLE_PLANNERS[col], thesis.get(col, {}))
+             for col in SINGLE_COLUMNS}
+    game_rules = ("Nash", "Minimax", "Utility max")
+    checks = [_above_random(row, c) for c in game_rules] + [_best(row, best, game_rules)]
+    return register_table(TableSpec(
+        name=name, title=title, thesis_ref=ref, metrics=METRICS, rows=(row,),
+        columns=SINGLE_COLUMNS, cells=cells, checks=tuple(checks),
+        figures=lambda out, quick: [landscape_figure(formulation, Path(out) /
+                                                     f"{name}-landscape.png", quick)],
+        notes=("Board of 10 × 10 cells of 5 m (6.9.2), a strategy realised as an orbit of "
+               "1.25 ρ_min about its cell; the evader maximises its own payoff (6.9.1). "
+               "Nash: tabu search for a pure equilibrium, else the least-regret profile "
+               "(counted in *fallbacks*). Mixed LP and local minimax are beyond the "
+               "thesis's table."),
+        **QUICK))
+
+
+_single_table(
+    "table-6.1", "Visibility ratios, low obstacle density", "6.9.2, Table 6.1 (Fig. 6.17)",
+    "ch6-light", "low density",
+    {"Nash": _thesis(0.96, 15), "Minimax": _thesis(0.93, 30), "Utility max": _thesis(0.92, 32),
+     "Random (test case)": _thesis(0.83, 66)}, "Nash")
+
+_single_table(
+    "table-6.2", "Visibility ratios, high obstacle density", "6.9.2, Table 6.2 (Fig. 6.18)",
+    "ch6-high", "high density",
+    {"Nash": _thesis(0.98, 5), "Minimax": _thesis(0.97, 12), "Utility max": _thesis(0.95, 19),
+     "Random (test case)": _thesis(0.93, 23)}, "Nash")
+
+_single_table(
+    "table-6.3", "Visibility ratios, medium obstacle density",
+    "6.9.2 first series (Fig. 6.15; numbers from the text)", "ch6-medium", "medium density",
+    {"Nash": _thesis(0.96, None), "Minimax": _thesis(0.98, 9),
+     "Utility max": _thesis(0.92, None)}, "Minimax")
+
+
+# ----------------------------------------------------------------- two pursuers (6.9.3)
+
+TEAM_COLUMNS = ("Cooperative Nash", "Hierarchical utility max", "Pareto", "Team utility (6.19)",
+                "Team mixed LP", "Random arcs (2 UAVs)", "One pursuer (utility max)")
+TEAM_CELLS = {
+    "Cooperative Nash": Cell("ch6-four-occluders", "coop-nash", _thesis(None, 7)),
+    "Hierarchical utility max": Cell("ch6-four-occluders", "hierarchical", _thesis(None, 7)),
+    "Pareto": Cell("ch6-four-occluders", "pareto"),
+    "Team utility (6.19)": Cell("ch6-four-occluders", "team-utility"),
+    "Team mixed LP": Cell("ch6-four-occluders", "team-mixed"),
+    "Random arcs (2 UAVs)": Cell("ch6-four-occluders", "random"),
+    "One pursuer (utility max)": Cell("ch6-four-occluders-solo", "utility", _thesis(None, 22)),
+}
+TEAM_ROW = "four occluders"
+
+
+def _fewer_losses(col: str):  # noqa: ANN202 - a check
+    def check(means: Means) -> tuple[str, bool]:
+        two = means[(TEAM_ROW, col)]["vis_loss_s"]
+        one = means[(TEAM_ROW, "One pursuer (utility max)")]["vis_loss_s"]
+        return f"{col} (two pursuers) loses the evader for less time than one pursuer " \
+               f"({two:.1f} s vs {one:.1f} s)", two < one
+    return check
+
+
+def _pareto_lower(means: Means) -> tuple[str, bool]:
+    p = means[(TEAM_ROW, "Pareto")]["visibility_ratio"]
+    others = {c: means[(TEAM_ROW, c)]["visibility_ratio"] for c in
+              ("Cooperative Nash", "Hierarchical utility max")}
+    text = ", ".join(f"{c} {v:.1%}" for c, v in others.items())
+    return f"thesis: Pareto scores lower ({p:.1%}; {text})", all(p < v for v in others.values())
+
+
+register_table(TableSpec(
+    name="table-6.4", title="Two pursuers against one, four occluders",
+    thesis_ref="6.9.3 (Fig. 6.19; numbers from the text)", metrics=METRICS, rows=(TEAM_ROW,),
+    columns=TEAM_COLUMNS, cells={(TEAM_ROW, c): cell for c, cell in TEAM_CELLS.items()},
+    checks=(_fewer_losses("Cooperative Nash"), _fewer_losses("Hierarchical utility max"),
+            _pareto_lower),
+    figures=lambda out, quick: [landscape_figure("ch6-four-occluders",
+                                                 Path(out) / "table-6.4-landscape.png", quick,
+                                                 planner="hierarchical")],
+    notes=("Team payoff 6.7–6.11 (OR traversability, AND visibility). The one-pursuer "
+           "column flies the hierarchical leader's rule alone on the same map (the thesis "
+           "does not name its mono-pursuer method)."),
+    **QUICK))
+
+
+# ------------------------------------------------------------ Fig. 6.16 payoff landscape
+
+
+def landscape_figure(formulation: str, path: Path, quick: bool, planner: str = "utility",
+                     seed: int = 0) -> Path:
+    """Fig. 6.16: a snapshot of the pursuer's and the evader's evaluation landscapes over
+    the board (100 cells), from a short run of ``planner`` on ``formulation``.
+
+    Left: A[i, j_now], the pursuer's payoff (6.6) of each of its cells against the
+    evader's current cell. Right: the evader's payoff (6.16) of each of its cells against
+    the pursuer's current position. The snapshot is the first moment after 20 s when the
+    evader is hidden (else the end of the run).
+    """
+    from matplotlib.patches import Circle
+
+    from mpctrack.dynamics.camera import Camera
+    from mpctrack.experiments.plots import draw_world, plt, save
+    from mpctrack.games.payoffs import pursuer_matrix
+    from mpctrack.interfaces import Context
+    from mpctrack.planners.board import BoardModel, _orbit_radius
+    from mpctrack.problem.load import find_formulation
+    from mpctrack.sim.build import load_formulation
+    from mpctrack.sim.loop import aircraft_of, simulate
+
+    form = load_formulation(find_formulation(formulation))
+    res = simulate(form, planner, seed=seed, duration=60.0 if quick else 120.0)
+    log = res.log
+    late = np.flatnonzero((log.t >= 20.0) & ~log.team_visible)
+    k = int(late[0]) if len(late) else len(log.t) - 1
+    spec = form.planner_spec("utility" if "utility" in form.planners else planner)
+    opts = spec.options
+    ctx = Context(form, form.world, aircraft_of(form), tuple(Camera(u.camera) for u in
+                                                              form.uavs),
+                  np.random.default_rng(0), (0,))
+    model = BoardModel(ctx, opts, _orbit_radius(ctx, opts, 0))
+    uav, target = log.uav[k], log.target[k, :2]
+    game = model.game(target, uav[0, :2])
+    board = game.board
+    A = pursuer_matrix(game, opts)[:, board.middle]
+    E = model.evader_view(game, uav)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.6))
+    x0, y0, x1, y1 = board.bbox()
+    # NFZ cells (pursuer) and ground obstacles (evader) in grey
+    cmap = plt.get_cmap("viridis").with_extremes(bad="0.35")
+    for ax, values, mask, title in (
+            (axes[0], A, game.nfz > 0, "pursuer P_P (6.6) vs evader's cell; grey: NFZ"),
+            (axes[1], E, game.ground > 0, "evader P_E (6.16) vs pursuer now; grey: ground")):
+        shown = np.ma.masked_array(values, mask).reshape(board.ny, board.nx)
+        im = ax.imshow(shown, origin="lower", extent=(x0, x1, y0, y1), cmap=cmap, zorder=0)
+        fig.colorbar(im, ax=ax, shrink=0.8)
+        draw_world(ax, form.world)
+        for c, r in zip(form.world.cylinders.centers, form.world.cylinders.radii, strict=True):
+            ax.add_patch(Circle(c, r, fill=False, ec="white", lw=0.8, zorder=4))
+        ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="k", lw=1.0,
+                                   zorder=4))
+        ax.plot(*target, "r*", ms=12, label="evader", zorder=5)
+        pad = 30.0
+        for n, u in enumerate(uav):
+            ax.plot(u[0], u[1], "^", color="white", mec="k", ms=9, zorder=5,
+                    label="pursuer" if n == 0 else None)
+        ax.set_xlim(min(x0, uav[:, 0].min()) - pad / 3, max(x1, uav[:, 0].max()) + pad / 3)
+        ax.set_ylim(min(y0, uav[:, 1].min()) - pad / 3, max(y1, uav[:, 1].max()) + pad / 3)
+        ax.set_aspect("equal")
+        ax.set_title(title, fontsize=9)
+        ax.legend(loc="upper right", fontsize=7)
+    hidden = "hidden" if not log.team_visible[k] else "visible"
+    fig.suptitle(f"{formulation}, {planner}, t = {log.t[k]:.0f} s (evader {hidden}): "
+                 f"{board.m} cells of {board.cell:g} m (thesis Fig. 6.16)", fontsize=10)
+    return save(fig, path)
+
+
+__all__ = ["landscape_figure"]

@@ -1,0 +1,206 @@
+"""The closed loop shared by every planner (docs/architecture.md, "One run").
+
+Each tick of ``dt``: (1) sense — camera capture zone ∧ exact line of sight, per UAV, the
+team seeing the target if any UAV does (eq. 5.17); (2) the target acts; (3) every
+planner decides (every ``decide_every`` ticks; wall time recorded); (4) UAVs and target
+advance on their exact arcs; (5) the preallocated log records the tick. The minimum NFZ
+clearance is taken along each flown arc (sampled every ≤ 0.5 m), not only at the ticks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mpctrack.dynamics.models import DubinsAircraft, arc_step, turn_rate
+from mpctrack.interfaces import Decision, Observation
+from mpctrack.problem.config import to_plain
+from mpctrack.problem.schema import Formulation, PlannerSpec
+from mpctrack.sim.build import aircraft_of, built, cameras_of, make_planners, make_target
+from mpctrack.sim.metrics import compute_metrics
+
+COUNTERS = ("solver_failures", "fallbacks", "safety_overrides")
+ARC_SAMPLE_M = 0.5  # clearance sample spacing along flown arcs, m
+
+
+@dataclass
+class Log:
+    """Per-tick arrays of one run (preallocated; K ticks, n UAVs, D decisions)."""
+
+    t: np.ndarray  # (K,)
+    uav: np.ndarray  # (K, n, 4) x, y, ψ, φ at the start of the tick
+    target: np.ndarray  # (K, 4) x, y, θ, v
+    visible: np.ndarray  # (K, n) bool
+    team_visible: np.ndarray  # (K,) bool
+    bank_cmd: np.ndarray  # (K, n)
+    clearance: np.ndarray  # (K, n) min NFZ clearance over the tick's arc, m
+    seen_xy: np.ndarray  # (K, 2) last seen target position known to the planners
+    decision_t: np.ndarray  # (D,)
+    decision_ms: np.ndarray  # (D,) wall time of each planner call
+    decision_iter: np.ndarray  # (D,) solver iterations when reported, else NaN
+    decision_cost: np.ndarray  # (D,) planner's optimal cost when reported, else NaN
+
+    @classmethod
+    def allocate(cls, k: int, n: int, d: int) -> Log:
+        return cls(
+            t=np.zeros(k), uav=np.zeros((k, n, 4)), target=np.zeros((k, 4)),
+            visible=np.zeros((k, n), bool), team_visible=np.zeros(k, bool),
+            bank_cmd=np.zeros((k, n)), clearance=np.full((k, n), np.inf),
+            seen_xy=np.zeros((k, 2)), decision_t=np.zeros(d), decision_ms=np.zeros(d),
+            decision_iter=np.full(d, np.nan), decision_cost=np.full(d, np.nan),
+        )
+
+    def truncate(self, d: int) -> None:
+        for name in ("decision_t", "decision_ms", "decision_iter", "decision_cost"):
+            setattr(self, name, getattr(self, name)[:d])
+
+
+@dataclass
+class RunResult:
+    """A finished run: its log, its metrics and what produced them."""
+
+    formulation: Formulation
+    planner: PlannerSpec
+    seed: int
+    log: Log
+    metrics: dict[str, Any]
+    statuses: dict[str, int] = field(default_factory=dict)
+
+    def record(self) -> dict[str, Any]:
+        """The JSON-lines record of this run (the public contract in README.md)."""
+        return {
+            "formulation": self.formulation.name,
+            "formulation_hash": self.formulation.content_hash,
+            "formulation_path": self.formulation.path,
+            "planner": self.planner.name,
+            "kind": self.planner.kind,
+            "options": to_plain(self.planner.options),
+            "seed": self.seed,
+            "duration_s": self.formulation.sim.duration,
+            "metrics": self.metrics,
+            "statuses": self.statuses,
+        }
+
+
+def _streams(seed: int, n_uav: int) -> list[np.random.Generator]:
+    """Independent generators: [target, spare, planner for UAV 0, …] from the run seed."""
+    seqs = np.random.SeedSequence(int(seed)).spawn(2 + n_uav)
+    return [np.random.default_rng(s) for s in seqs]
+
+
+def _as_banks(decision: Decision, idx: tuple[int, ...]) -> np.ndarray:
+    bank = np.atleast_1d(np.asarray(decision.bank, dtype=float))
+    if bank.shape != (len(idx),):
+        raise ValueError(f"planner returned bank of shape {bank.shape} for {len(idx)} UAV(s)")
+    return bank
+
+
+def _arc_clearance(world: Any, states: np.ndarray, banks: np.ndarray,
+                   aircraft: tuple[DubinsAircraft, ...], dt: float) -> np.ndarray:
+    """Least NFZ clearance along each UAV's arc for this tick (n,)."""
+    out = np.empty(len(states))
+    for i, (s, b, ac) in enumerate(zip(states, banks, aircraft, strict=True)):
+        m = max(1, math.ceil(ac.speed * dt / ARC_SAMPLE_M))
+        frac = np.linspace(0.0, 1.0, m + 1)
+        x, y, _ = arc_step(s[0], s[1], s[2], turn_rate(b, ac.speed, ac.g), ac.speed, dt * frac)
+        out[i] = float(np.min(world.nfz_clearance(np.stack([x, y], axis=-1))))
+    return out
+
+
+def simulate(formulation: Formulation, planner: str | PlannerSpec | None = None, seed: int = 0,
+             duration: float | None = None) -> RunResult:
+    """Run one closed-loop simulation; see the module docstring.
+
+    ``planner`` names a variant of the formulation or a registered planner (default: the
+    formulation's ``planner``); ``duration`` overrides ``sim.duration``.
+    """
+    form = built(formulation if duration is None else formulation.with_duration(duration))
+    spec = planner if isinstance(planner, PlannerSpec) else form.planner_spec(planner)
+    world = form.world
+    n = len(form.uavs)
+    dt, every = form.sim.dt, form.sim.decide_every
+    k_steps = form.n_steps
+    rngs = _streams(seed, n)
+    aircraft = aircraft_of(form)
+    cameras = cameras_of(form)
+    altitude = np.array([u.altitude for u in form.uavs])
+    target = make_target(form, rngs[0])
+    planners = make_planners(form, spec, rngs)
+
+    states = np.array([[*u.position, u.heading, u.bank] for u in form.uavs], dtype=float)
+    bank_cmd = states[:, 3].copy()
+    seen = target.state.copy()
+    seen_t = 0.0
+    log = Log.allocate(k_steps, n, len(planners) * (k_steps // every + 1))
+    counters: Counter[str] = Counter()
+    statuses: Counter[str] = Counter()
+    d = 0
+    has_nfz = world.has_nfz
+    observers = np.empty((n, 3))
+    observers[:, 2] = altitude
+    wall0 = time.perf_counter()
+    for k in range(k_steps):
+        t = k * dt
+        tstate = target.state
+        # 1 sense
+        observers[:, :2] = states[:, :2]
+        los = world.line_of_sight(observers, tstate[None, :2])
+        vis = np.array([cam.sees(states[i], altitude[i], tstate[:2]) for i, cam in
+                        enumerate(cameras)]) & los
+        team = bool(vis.any())
+        if team:
+            seen, seen_t = tstate.copy(), t
+        # 2 target acts
+        target.act(t, states.copy())
+        # 3 decide
+        if k % every == 0:
+            obs = Observation(t, states.copy(), vis.copy(), team, seen[:2].copy(),
+                              float(seen[2]), float(seen[3]), seen_t)
+            for pl, idx in planners:
+                t0 = time.perf_counter()
+                dec = pl.decide(obs)
+                log.decision_ms[d] = (time.perf_counter() - t0) * 1e3
+                log.decision_t[d] = t
+                bank_cmd[list(idx)] = _as_banks(dec, idx)
+                info = dec.info
+                for key in COUNTERS:
+                    counters[key] += int(info.get(key, 0))
+                if "status" in info:
+                    statuses[str(info["status"])] += 1
+                if "iterations" in info:
+                    log.decision_iter[d] = float(info["iterations"])
+                if "cost" in info:
+                    log.decision_cost[d] = float(info["cost"])
+                d += 1
+        # 4 advance
+        applied = np.array([ac.applied_bank(states[i, 3], bank_cmd[i], dt)
+                            for i, ac in enumerate(aircraft)])
+        if has_nfz:
+            log.clearance[k] = _arc_clearance(world, states, applied, aircraft, dt)
+        log.t[k] = t
+        log.uav[k] = states
+        log.target[k] = tstate
+        log.visible[k] = vis
+        log.team_visible[k] = team
+        log.bank_cmd[k] = bank_cmd
+        log.seen_xy[k] = seen[:2]
+        for i, ac in enumerate(aircraft):
+            states[i] = ac.step_array(states[i], bank_cmd[i], dt)
+        target.advance(dt)
+    wall = time.perf_counter() - wall0
+    log.truncate(d)
+    metrics = compute_metrics(log.team_visible, log.clearance, log.decision_ms, dt,
+                              form.flag_margin, wall, {c: counters[c] for c in COUNTERS})
+    metrics["wall_s"] = wall
+    return RunResult(form, spec, int(seed), log, metrics, dict(sorted(statuses.items())))
+
+
+def replace_options(spec: PlannerSpec, **changes: Any) -> PlannerSpec:
+    """A planner variant with some options changed (for sweeps from Python)."""
+    return PlannerSpec(spec.name, spec.kind, dataclasses.replace(spec.options, **changes))

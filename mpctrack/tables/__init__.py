@@ -1,1 +1,0 @@
-"""Thesis result tables, one module per chapter; each registers :class:`TableSpec` s."""

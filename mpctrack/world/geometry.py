@@ -1,0 +1,60 @@
+"""Small vectorised geometry helpers shared by the world, the costs and the games."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from mpctrack.dynamics.xp import NP, Namespace, wrap_angle
+
+__all__ = [
+    "min_convex_quadratic",
+    "point_segment_distance",
+    "shadow_centre",
+    "wrap_angle",
+]
+
+
+def min_convex_quadratic(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, lo: np.ndarray | float, hi: np.ndarray | float
+) -> np.ndarray:
+    """Minimum of ``a·s² + b·s + c`` over ``s ∈ [lo, hi]`` for ``a ≥ 0`` (elementwise).
+
+    The minimiser of a convex parabola on an interval is the vertex clipped to it; with
+    ``a = 0`` the parabola is a line and the minimum sits at an end.
+    """
+    a, b, c = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float), np.asarray(c, float))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vertex = np.where(a > 0, -b / (2.0 * np.where(a > 0, a, 1.0)), np.where(b > 0, lo, hi))
+    s = np.clip(vertex, lo, hi)
+    return (a * s + b) * s + c
+
+
+def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points ``p`` (..., 2) to segments ``a``→``b`` (..., 2), broadcast."""
+    ab = b - a
+    ap = p - a
+    denom = np.sum(ab * ab, axis=-1)
+    t = np.clip(np.sum(ap * ab, axis=-1) / np.where(denom > 0, denom, 1.0), 0.0, 1.0)
+    closest = a + t[..., None] * ab
+    return np.linalg.norm(p - closest, axis=-1)
+
+
+def shadow_centre(
+    uav_x: Any, uav_y: Any, obs_x: Any, obs_y: Any, c1: float = 3.0, xp: Namespace = NP
+) -> tuple[Any, Any]:
+    """Approximate centre of an obstacle's shadow seen from the UAV (thesis eq. 5.3–5.4).
+
+    The obstacle lies between the UAV and the shadow centre, ``c1`` times closer to the
+    shadow: x_s = (c1+1)/c1·x_o − x_p/c1 (eq. 5.4a), likewise y. The thesis found
+    c1 = 3 satisfactory "by trial and error". A *cost* approximation only: scoring uses
+    the exact :meth:`mpctrack.world.world.World.line_of_sight`.
+    """
+    k = (c1 + 1.0) / c1
+    return k * obs_x - uav_x / c1, k * obs_y - uav_y / c1
+
+
+def angle_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Signed smallest difference ``a − b`` wrapped to (−π, π]."""
+    return wrap_angle(np.asarray(a) - np.asarray(b))
