@@ -58,6 +58,7 @@ from mpctrack.games.board import (
     proximity_matrix,
     strategy_shadow,
 )
+from mpctrack.games.solvers.strategic import mixed_equilibrium
 from mpctrack.problem.config import ConfigValueError, option
 
 if TYPE_CHECKING:
@@ -207,6 +208,39 @@ def evader_matrix(game: BoardGame, w: EvaderWeights) -> np.ndarray:
                         game.evader_centre, game.stealth, w)
 
 
+def zero_sum_factor(pw: PursuerWeights, ew: EvaderWeights, rtol: float = 1e-9
+                    ) -> float | None:
+    """The c > 0 with P_E = −c·P_P + u(i) + v(j) (eq. 6.16 against 6.6, and the team's
+    6.7 likewise), or None when the weights do not make the game strategically zero-sum.
+
+    The terms both payoffs share are visibility (6.2 / 6.12: S[i, j]) and proximity
+    (6.4 / 6.14: D[i, j] + δ_ij), with opposite signs; the rest are one player's own cell
+    terms. So the game is strategically zero-sum iff e_sh·e_E = c·w_sh·w_E and
+    e_prox = c·w_prox for one c > 0 (the thesis's shared weights give c = 1)."""
+    pairs = [(pw.w_shadow * pw.w_evader, ew.e_shadow * ew.e_evader), (pw.w_prox, ew.e_prox)]
+    ratios = [e / p for p, e in pairs if p > 0]
+    if any(p == 0 and e != 0 for p, e in pairs) or not ratios:
+        return None if any(e != 0 for _, e in pairs) else 1.0
+    c = ratios[0]
+    if c <= 0 or any(abs(r - c) > rtol * max(1.0, c) for r in ratios):
+        return None
+    return c
+
+
+def evader_cell_terms(game: BoardGame, w: EvaderWeights) -> np.ndarray:
+    """v(j): the evader's own cell terms of P_E (6.16) — ground (6.13), centre (6.15),
+    stealth (6.8) — which do not depend on the pursuer's strategy (m,)."""
+    return (-w.e_ground * w.e_evader * game.ground + w.e_center * game.evader_centre
+            + w.e_stealth * game.stealth)
+
+
+def zero_sum_matrix(A: np.ndarray, game: BoardGame, w: EvaderWeights, c: float
+                    ) -> np.ndarray:
+    """Z = A − v(j)/c: the zero-sum game strategically equivalent to (A, B) when
+    B = −c·A + u(i) + v(j) (:func:`zero_sum_factor`); A (m, m) or the team's (m·m, m)."""
+    return A - evader_cell_terms(game, w)[None, :] / c
+
+
 def team_matrix(game: BoardGame, w: PursuerWeights, evader_cell: int | None = None
                 ) -> np.ndarray:
     """V_team (eq. 6.7–6.11): ``T[i1, i2, j]`` (m, m, m), or ``T[i1, i2]`` against one
@@ -220,6 +254,33 @@ def team_matrix(game: BoardGame, w: PursuerWeights, evader_cell: int | None = No
     both_hidden = s[:, None] * s[None, :]  # (6.9)
     return (per[:, None] + per[None, :] - w.w_shadow * w.w_evader * both_hidden
             + w.w_prox * (near[:, None] + near[None, :]))  # (6.10)
+
+
+def team_evader_matrix(game: BoardGame, w: EvaderWeights) -> np.ndarray:
+    """P_E (6.16) against two pursuers, ``B[i1, i2, j]`` (m, m, m): hidden only from
+    both (AND, as 6.9), near either (the sum of distance maps, as
+    :func:`evader_utility`)."""
+    s = game.shadow
+    near = game.proximity + game.same
+    return (w.e_shadow * w.e_evader * s[:, None] * s[None, :]
+            - w.e_prox * (near[:, None] + near[None, :])
+            + evader_cell_terms(game, w)[None, None, :])
+
+
+def board_equilibrium(game: BoardGame, A: np.ndarray, pw: PursuerWeights, ew: EvaderWeights,
+                      c: float | None, solver: str = "double-oracle", team: bool = False
+                      ) -> tuple[np.ndarray, np.ndarray, float, str]:
+    """``(x, y, value, method)``: a mixed Nash equilibrium of the board game whose pursuer
+    payoff is ``A`` ((m, m), or the team's flattened (m·m, m) with ``team``). With
+    ``c = zero_sum_factor(pw, ew)`` the zero-sum game Z = A − v(j)/c (:func:`zero_sum_matrix`,
+    one LP or double oracle); with None the bimatrix game against the evader's P_E
+    (6.16), by Lemke–Howson (:mod:`mpctrack.games.solvers.strategic`)."""
+    del pw  # A already holds the pursuer's weights
+    if c is not None:
+        zs = (zero_sum_matrix(A, game, ew, c), c)
+        return mixed_equilibrium(A, None, solver, zero_sum=zs)
+    B = team_evader_matrix(game, ew).reshape(A.shape) if team else evader_matrix(game, ew)
+    return mixed_equilibrium(A, B, solver)
 
 
 def evader_utility(game: BoardGame, shadow_now: np.ndarray, pursuer_xy: np.ndarray,

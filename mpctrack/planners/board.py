@@ -31,9 +31,11 @@ Rules (one registered planner each):
   equilibrium (least regret, an ε-equilibrium) — and a ``fallbacks`` count is reported.
   Hide-and-seek near an occluder has no pure equilibrium (the pursuer wants to see the
   evader's cell, the evader to leave the cells the pursuer sees), so expect fallbacks;
-* ``board-mixed`` — the pursuer's maximin mixed strategy of the zero-sum game on its own
-  payoff A (the evader assumed to minimise it), by double oracle or one LP, sampled from
-  the run's generator (beyond the thesis: 6.5.2 notes the minimax solution is mixed);
+* ``board-mixed`` — a mixed Nash equilibrium (beyond the thesis, 6.5.2):
+  :func:`~mpctrack.games.payoffs.board_equilibrium` (the zero-sum LP on A − v(j)/c when
+  the weights make the game strategically zero-sum, checked when the planner is built,
+  else the bimatrix game); ``mixed_play`` samples the pursuer's mix or plays the best
+  response to the evader's mix;
 
 and for two pursuers (``multi_uav``, thesis 6.6), on the team payoff V_team (6.7):
 
@@ -44,7 +46,7 @@ and for two pursuers (``multi_uav``, thesis 6.6), on the team payoff V_team (6.7
 * ``board-hierarchical`` — the leader (first UAV) maximises its own utility, the follower
   the team payoff given the leader's choice (6.6.1–6.6.2);
 * ``board-team-utility`` — the joint cell pair maximising V_team (eq. 6.19);
-* ``board-team-mixed`` — the team's maximin mixed strategy over joint cells (LP).
+* ``board-team-mixed`` — the team's mixed equilibrium over joint cells (as board-mixed).
 """
 
 from __future__ import annotations
@@ -57,14 +59,13 @@ import numpy as np
 
 from mpctrack.games import (
     GameSolverError,
+    argmax,
     cooperative_nash,
-    double_oracle,
     hierarchical_utility_max,
     local_minimax,
     minimax_one_ply,
     pareto_joint,
     sample_mixed,
-    solve_zero_sum,
     tabu_search,
     utility_max,
 )
@@ -81,11 +82,13 @@ from mpctrack.games.payoffs import (
     BoardGame,
     EvaderWeights,
     PursuerWeights,
+    board_equilibrium,
     build_game,
     evader_matrix,
     evader_utility,
     pursuer_matrix,
     team_matrix,
+    zero_sum_factor,
 )
 from mpctrack.interfaces import Context, Decision, Observation
 from mpctrack.planners.reactive.guidance import l1_bank_to_point
@@ -102,23 +105,15 @@ class BoardOptions(GuardOptions, PursuerWeights, EvaderWeights):
     pursuer's model of the evader's payoff (used by minimax and Nash)."""
 
     cell_size: float = option("cell side, m (6.9.2: about 5 m)", gt=0, default=5.0)
-    cells: int = option(
-        "cells per board side (10×10 = 100 cells, "
-        "Fig. 6.16)",
-        ge=2, le=60, default=10)
+    cells: int = option("cells per board side (10×10 = 100 cells, Fig. 6.16)", ge=2, le=60,
+                        default=10)
     orbit_radius: float | None = option(
-        "strategy realised as an orbit of this radius, m (default 1.25·ρ_min; 0 = "
-        "point observer over the cell)",
-        ge=0, default=None)
-    orbit_samples: int = option(
-        "observers per orbit in the "
-        "shadow matrix",
-        ge=1, le=64, default=6)
+        "strategy realised as an orbit of this radius, m (default 1.25·ρ_min; 0 = point "
+        "observer over the cell)", ge=0, default=None)
+    orbit_samples: int = option("observers per orbit in the shadow matrix", ge=1, le=64,
+                                default=6)
     replan_s: float = option("game decision period, s (choice)", gt=0, default=1.0)
-    lookahead: float = option(
-        "L1 aim distance along the A* "
-        "route, m",
-        gt=0, default=15.0)
+    lookahead: float = option("L1 aim distance along the A* route, m", gt=0, default=15.0)
     camera_shadow: bool = option(
         "restrict the shadow maps by the camera's capture zone (Fig. 6.5)", default=True)
     nash_fallback: Literal["epsilon", "minimax", "utility"] = option(
@@ -131,6 +126,9 @@ class BoardOptions(GuardOptions, PursuerWeights, EvaderWeights):
         "board-nash / coop-nash: payoff evaluation budget (default none)", ge=1, default=None)
     mixed_solver: Literal["double-oracle", "lp"] = option(
         "board-mixed: double oracle (HiGHS) or one cvxpy LP", default="double-oracle")
+    mixed_play: Literal["sample", "best-response"] = option(
+        "board-mixed / team-mixed: sample the pursuer's equilibrium mix, or play the best "
+        "response to the evader's equilibrium mix (lowest cell on ties)", default="sample")
     depth: int = option("board-local-minimax: plies", ge=1, le=6, default=2)
 
     def __post_init__(self) -> None:
@@ -287,6 +285,15 @@ def _orbit_radius(ctx: Context, opts: BoardOptions, uav: int) -> float:
     return 1.25 * ctx.aircraft[uav].rho_min
 
 
+def _play_mixed(x: np.ndarray, y: np.ndarray, A: np.ndarray, opts: BoardOptions,
+                rng: np.random.Generator) -> int:
+    """The pursuer's strategy from an equilibrium: a sample of its mix, or its best
+    response to the evader's mix (``mixed_play``)."""
+    if opts.mixed_play == "best-response":
+        return int(argmax(A @ y))
+    return sample_mixed(x, rng)
+
+
 def _safe_goal(game: BoardGame, goal: int) -> tuple[int, int]:
     """The chosen cell, or the nearest one whose orbit is clear of NFZs: (cell, fallback)."""
     if not game.nfz[goal]:
@@ -310,6 +317,7 @@ class BoardPlanner:
         self.model = BoardModel(ctx, opts, orbit)
         self.real = CellRealiser(ctx, opts, self.k, orbit)
         self.next_play = -math.inf
+        self.zero_sum = zero_sum_factor(opts, opts)  # None: solve the bimatrix game
 
     def _choose(self, game: BoardGame, state: np.ndarray, i_now: int, j_now: int
                 ) -> tuple[int, dict[str, Any]]:
@@ -318,11 +326,11 @@ class BoardPlanner:
         info: dict[str, Any] = {}
         if rule == "mixed":
             try:
-                solve = double_oracle if self.opts.mixed_solver == "double-oracle" else \
-                    solve_zero_sum
-                x, _, value = solve(A)
-                info.update(status="mixed", cost=value)
-                return sample_mixed(x, self.rng), info
+                o = self.opts
+                x, y, value, method = board_equilibrium(game, A, o, o, self.zero_sum,
+                                                        o.mixed_solver)
+                info.update(status="mixed" + "-bimatrix" * (method != "zero-sum"), cost=value)
+                return _play_mixed(x, y, A, o, self.rng), info
             except GameSolverError:
                 info.update(status="mixed-failed", solver_failures=1, fallbacks=1)
                 rule = "utility"
@@ -395,7 +403,7 @@ _single("utility", "Board game, utility maximisation (thesis 6.5.1)")
 _single("minimax", "Board game, one-ply minimax, evader first (thesis 6.5.2, Fig. 6.9)")
 _single("local-minimax", "Board game, local alpha-beta minimax over 9-neighbour moves (6.5.2)")
 _single("nash", "Board game, pure Nash equilibrium by tabu search (thesis 6.5.3)")
-_single("mixed", "Board game, maximin mixed strategy by LP / double oracle, sampled")
+_single("mixed", "Board game, mixed Nash equilibrium (zero-sum LP on A − v(j), or bimatrix)")
 
 
 # ---------------------------------------------------------------- two pursuers
@@ -416,6 +424,7 @@ class TeamBoardPlanner:
         self.model = BoardModel(ctx, opts, orbit)
         self.real = [CellRealiser(ctx, opts, k, _orbit_radius(ctx, opts, k)) for k in self.uavs]
         self.next_play = -math.inf
+        self.zero_sum = zero_sum_factor(opts, opts)  # None: solve the bimatrix game
 
     def _choose(self, game: BoardGame, starts: tuple[int, int], j_now: int
                 ) -> tuple[tuple[int, int], dict[str, Any]]:
@@ -424,10 +433,11 @@ class TeamBoardPlanner:
         if rule == "team-mixed":
             T = team_matrix(game, o).reshape(m * m, m)
             try:
-                x, _, value = double_oracle(T) if o.mixed_solver == "double-oracle" else \
-                    solve_zero_sum(T)
-                k = sample_mixed(x, self.rng)
-                return (k // m, k % m), {"status": "team-mixed", "cost": value}
+                x, y, value, method = board_equilibrium(game, T, o, o, self.zero_sum,
+                                                        o.mixed_solver, team=True)
+                k = _play_mixed(x, y, T, o, self.rng)
+                status = "team-mixed" if method == "zero-sum" else "team-mixed-bimatrix"
+                return (k // m, k % m), {"status": status, "cost": value}
             except GameSolverError:
                 rule = "team-utility"
                 info: dict[str, Any] = {"solver_failures": 1, "fallbacks": 1}
@@ -492,7 +502,8 @@ _team("coop-nash", "Two pursuers, cooperative pure Nash on the team payoff (thes
 _team("pareto", "Two pursuers, joint choice maximising U_P1 + U_P2 (thesis 6.6.4)")
 _team("hierarchical", "Two pursuers, leader utility max, follower team utility (6.6.1–6.6.2)")
 _team("team-utility", "Two pursuers, joint cells maximising V_team (thesis eq. 6.19)")
-_team("team-mixed", "Two pursuers, team maximin mixed strategy over joint cells (LP)")
+_team("team-mixed", "Two pursuers, a mixed equilibrium over joint cells (zero-sum LP on "
+                   "T − v(j), or bimatrix)")
 
 __all__ = ["BoardModel", "BoardOptions", "BoardPlanner", "CellRealiser", "TeamBoardPlanner",
            "least_regret_profile"]
