@@ -4,7 +4,9 @@
   over one step (the arc the vehicle actually flies, not an Euler chord).
 * :class:`DubinsAircraft` — the UAV of thesis 3.1.1 (eq. 2.1–2.3 / 3.1): steady speed
   ``v`` and altitude ``h``, bank angle φ ∈ [−φmax, φmax], ψ̇ = −(g/v)·tan φ (φ > 0 turns
-  right), minimum turning radius ρ_min = v²/(g·tan φmax).
+  right), minimum turning radius ρ_min = v²/(g·tan φmax). In wind the model is
+  air-relative: the ground velocity is the airspeed vector plus the wind (ẋ = v cos ψ +
+  w_x, ẏ = v sin ψ + w_y), so one step is the air-relative arc plus the drift w·dt.
 * :class:`DubinsCar` — the off-road target of thesis 3.2: ẋ = v cos θ, ẏ = v sin θ,
   |θ̇| ≤ θ̇max, v ∈ [v_min, v_max].
 * :class:`RoadVehicle` — the on-road target of thesis 3.2: moves along the edges of the
@@ -52,7 +54,9 @@ class DubinsAircraft:
     State ``(x, y, ψ, φ)``: position, heading (counter-clockwise from +x) and current bank.
     The bank command is clipped to ±``bank_max``; with ``bank_rate_max`` set, the bank
     moves towards the command by at most ``bank_rate_max·dt`` at the start of the step and
-    is then held for the step, so that the arc is integrated exactly.
+    is then held for the step, so that the arc is integrated exactly. ``wind`` is the wind
+    the model assumes, ``(w_x, w_y)`` m/s held over a step (numbers or CasADi symbols;
+    None: still air): the step adds the drift ``w·dt`` to the air-relative arc.
     """
 
     speed: float
@@ -60,6 +64,7 @@ class DubinsAircraft:
     bank_max: float
     bank_rate_max: float | None = None
     g: float = G
+    wind: Any = None
 
     @property
     def rho_min(self) -> float:
@@ -81,18 +86,25 @@ class DubinsAircraft:
 
     def step(
         self, x: Any, y: Any, psi: Any, bank_now: Any, bank_cmd: Any, dt: float,
-        xp: Namespace = NP,
+        xp: Namespace = NP, wind: Any = None,
     ) -> tuple[Any, Any, Any, Any]:
-        """One exact step under a bank command; returns ``(x, y, ψ, φ)`` after ``dt``."""
+        """One exact step under a bank command; returns ``(x, y, ψ, φ)`` after ``dt``.
+        ``wind`` ``(w_x, w_y)`` overrides the model's own :attr:`wind` for this step."""
         bank = self.applied_bank(bank_now, bank_cmd, dt, xp)
         x1, y1, psi1 = arc_step(x, y, psi, turn_rate(bank, self.speed, self.g, xp),
                                 self.speed, dt, xp)
+        w = self.wind if wind is None else wind
+        if w is not None:  # still air adds nothing (not even 0.0: numbers stay bit-identical)
+            x1, y1 = x1 + w[0] * dt, y1 + w[1] * dt
         return x1, y1, psi1, bank
 
-    def step_array(self, state: np.ndarray, bank_cmd: np.ndarray, dt: float) -> np.ndarray:
-        """Numpy convenience: ``state`` (..., 4) rows ``(x, y, ψ, φ)`` → next states."""
+    def step_array(self, state: np.ndarray, bank_cmd: np.ndarray, dt: float,
+                   wind: Any = None) -> np.ndarray:
+        """Numpy convenience: ``state`` (..., 4) rows ``(x, y, ψ, φ)`` → next states;
+        ``wind`` (2,) or (..., 2) overrides the model's wind for this step."""
+        w = None if wind is None else np.moveaxis(np.asarray(wind, float), -1, 0)
         x1, y1, psi1, bank = self.step(state[..., 0], state[..., 1], state[..., 2],
-                                       state[..., 3], bank_cmd, dt)
+                                       state[..., 3], bank_cmd, dt, wind=w)
         return np.stack([x1, y1, wrap_angle(psi1), bank], axis=-1)
 
 

@@ -17,13 +17,23 @@ spacing, so that a sampled clearance ≥ ``buffer + spacing/2`` proves a true cl
 
 Planners put the guard in front of their command with :class:`GuardOptions` (their options
 inherit it), :func:`make_guard` and :func:`guarded`.
+
+In wind (``[wind]`` of the formulation) the guard assumes the stated worst case: the mean
+wind ``w̄`` plus gusts of at most ``gust_max`` (the world clips its gusts to that bound).
+Heading and bank do not depend on the wind, so the true position at time τ of a rollout is
+the air-relative path plus ``w̄·τ`` plus a gust drift of norm ≤ ``gust_max·τ``: a sample
+is accepted when its clearance exceeds the margin by ``gust_max·τ``, and the sample
+spacing uses the worst-case ground speed v + |w̄| + gust_max. Without the recursive
+guarantee of still air (an escape circle drifts downwind), this is a check over the
+guard's horizon, re-made at every decision; tests/test_wind.py checks it in random worlds.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -39,9 +49,11 @@ class NFZGuard:
     """Filter bank commands so that an escape circle always remains (see module doc)."""
 
     def __init__(self, world: World, aircraft: DubinsAircraft, hold: float, dt: float,
-                 buffer: float = 2.0, n_candidates: int = 9) -> None:
+                 buffer: float = 2.0, n_candidates: int = 9,
+                 wind: tuple[float, float] | None = None, gust_max: float = 0.0) -> None:
         self.world = world
-        self.ac = aircraft
+        self.ac = aircraft if wind is None else dataclasses.replace(aircraft, wind=tuple(wind))
+        self.gust_max = gust_max
         self.dt = dt
         self.n_hold = max(1, int(round(hold / dt)))
         self.buffer = buffer
@@ -55,6 +67,11 @@ class NFZGuard:
         n_loop = 24
         self.loop_dt = 2 * math.pi / aircraft.omega_max / n_loop
         self.n_loop = n_loop
+        if wind is not None or gust_max > 0:  # the stated worst-case wind and ground speed
+            w = math.hypot(*(wind or (0.0, 0.0))) + gust_max
+            horizon = hold + t_roll + dt + n_loop * self.loop_dt
+            self.reach += w * horizon + gust_max * horizon
+            v = v + w
         self.margin = buffer + 0.5 * max(v * dt, v * self.loop_dt * 1.0)
 
     def _min_clearance(self, state: np.ndarray, hold_banks: np.ndarray) -> np.ndarray:
@@ -62,21 +79,27 @@ class NFZGuard:
         ac, dt = self.ac, self.dt
         c = len(hold_banks)
         s = np.repeat(state[None], c, axis=0)
+        gust = self.gust_max  # clearance owed to the worst gust drift, per second ahead
         worst_hold = np.full(c, np.inf)
-        for _ in range(self.n_hold):
+        for j in range(self.n_hold):
             s = ac.step_array(s, hold_banks, dt)
-            worst_hold = np.minimum(worst_hold, self.world.nfz_clearance(s[:, :2]))
+            worst_hold = np.minimum(worst_hold, self.world.nfz_clearance(s[:, :2])
+                                    - gust * (j + 1) * dt)
+        t_hold = self.n_hold * dt
         best_escape = np.full(c, -np.inf)
         for side in (-1.0, 1.0):
             e = s.copy()
             worst = np.full(c, np.inf)
             cmd = np.full(c, side * ac.bank_max)
-            for _ in range(self.n_roll):
+            for j in range(self.n_roll):
                 e = ac.step_array(e, cmd, dt)
-                worst = np.minimum(worst, self.world.nfz_clearance(e[:, :2]))
-            for _ in range(self.n_loop):
+                worst = np.minimum(worst, self.world.nfz_clearance(e[:, :2])
+                                   - gust * (t_hold + (j + 1) * dt))
+            t_roll = t_hold + self.n_roll * dt
+            for j in range(self.n_loop):
                 e = ac.step_array(e, cmd, self.loop_dt)
-                worst = np.minimum(worst, self.world.nfz_clearance(e[:, :2]))
+                worst = np.minimum(worst, self.world.nfz_clearance(e[:, :2])
+                                   - gust * (t_roll + (j + 1) * self.loop_dt))
             best_escape = np.maximum(best_escape, worst)
         return np.minimum(worst_hold, best_escape)
 
@@ -105,12 +128,22 @@ class GuardOptions:
     guard_buffer: float = option("guard clearance, m", ge=0, default=2.0)
 
 
+def guard_wind(wind_cfg: Any) -> dict[str, Any]:
+    """The guard's stated worst-case wind from the formulation's ``[wind]`` table: keyword
+    arguments ``wind`` (mean, or None in still air) and ``gust_max`` of :class:`NFZGuard`."""
+    if wind_cfg is None or not wind_cfg.active:
+        return {}
+    return {"wind": wind_cfg.mean, "gust_max": wind_cfg.gust_max if wind_cfg.turbulence else 0.0}
+
+
 def make_guard(ctx: Context, opts: GuardOptions, uav: int | None = None) -> NFZGuard | None:
-    """The NFZ guard for one UAV of ``ctx`` (None when disabled)."""
+    """The NFZ guard for one UAV of ``ctx`` (None when disabled), assuming the
+    formulation's stated worst-case wind (:func:`guard_wind`)."""
     if not opts.guard:
         return None
     k = ctx.uav if uav is None else uav
-    return NFZGuard(ctx.world, ctx.aircraft[k], ctx.decision_period, ctx.dt, opts.guard_buffer)
+    return NFZGuard(ctx.world, ctx.aircraft[k], ctx.decision_period, ctx.dt, opts.guard_buffer,
+                    **guard_wind(getattr(ctx.formulation, "wind", None)))
 
 
 def guarded(guard: NFZGuard | None, state: np.ndarray, bank: float) -> tuple[float, int]:

@@ -37,13 +37,12 @@ import shapely
 
 from mpctrack.problem import registry
 from mpctrack.problem.config import ConfigValueError, FormulationError, build, join, option
+from mpctrack.problem.disturbances import DetectionConfig, WindConfig
 
 __all__ = ["Formulation", "FormulationError", "PlannerSpec", "check_steps", "validate",
-           "content_hash", "set_path"]
+           "content_hash", "set_path", "WindConfig", "DetectionConfig"]
 
 MAX_STEPS = 20_000_000  # a guard against absurd durations; 4 h at dt = 1 ms fits
-
-
 
 
 @dataclass(frozen=True)
@@ -54,6 +53,12 @@ class SimConfig:
     duration: float = option("simulated time, s", gt=0)
     decide_every: int = option("planner decides every k steps", ge=1, default=1)
     g: float = option("gravity, m/s²", gt=0, default=9.81)
+    guard: bool = option(
+        "the simulator passes every UAV's command through the NFZ guard (planners/safety.py), "
+        "shipped, plugin and team planners alike; false marks every result of the run "
+        "as unsafe", default=True)
+    guard_buffer: float = option("clearance the simulator's NFZ guard keeps, m", ge=0,
+                                 default=2.0)
 
 
 @dataclass(frozen=True)
@@ -283,6 +288,9 @@ class Formulation:
     description: str = option("what this experiment is", default="")
     thesis: str = option("thesis section / table reproduced", default="")
     metrics: MetricsConfig = option("scoring", default_factory=MetricsConfig)
+    wind: WindConfig = option("mean wind and turbulence", default_factory=WindConfig)
+    detection: DetectionConfig = option("detections and estimator",
+                                        default_factory=DetectionConfig)
     planners_raw: Mapping[str, Any] = option(
         "planner variants", key="planners", default_factory=lambda: MappingProxyType({}))
     # set by the loader (problem/load.py) and the builder (sim/build.py), never from TOML:

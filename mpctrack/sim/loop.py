@@ -20,12 +20,14 @@ import numpy as np
 
 from mpctrack.dynamics.models import DubinsAircraft, arc_step, turn_rate
 from mpctrack.interfaces import Decision, Observation
+from mpctrack.planners.safety import NFZGuard, guard_wind
 from mpctrack.problem.config import to_plain
 from mpctrack.problem.schema import Formulation, PlannerSpec
 from mpctrack.sim.build import aircraft_of, built, cameras_of, make_planners, make_target
-from mpctrack.sim.metrics import compute_metrics
+from mpctrack.sim.metrics import compute_metrics, estimation_metrics, team_metrics
+from mpctrack.sim.perception import Perception, extra_streams, make_wind
 
-COUNTERS = ("solver_failures", "fallbacks", "safety_overrides")
+COUNTERS = ("solver_failures", "fallbacks", "safety_overrides")  # summed from Decision.info
 ARC_SAMPLE_M = 0.5  # clearance sample spacing along flown arcs, m
 
 
@@ -40,11 +42,16 @@ class Log:
     team_visible: np.ndarray  # (K,) bool
     bank_cmd: np.ndarray  # (K, n)
     clearance: np.ndarray  # (K, n) min NFZ clearance over the tick's arc, m
+    obstacle_clearance: np.ndarray  # (K, n) ground distance to the nearest occluder, m
     seen_xy: np.ndarray  # (K, 2) last seen target position known to the planners
     decision_t: np.ndarray  # (D,)
     decision_ms: np.ndarray  # (D,) wall time of each planner call
     decision_iter: np.ndarray  # (D,) solver iterations when reported, else NaN
     decision_cost: np.ndarray  # (D,) planner's optimal cost when reported, else NaN
+    # None only in logs read back from files saved before they existed
+    detected: np.ndarray | None = None  # (K,) bool: the planners were told "seen"
+    est_xy: np.ndarray | None = None  # (K, 2) the estimate of the target position now
+    wind: np.ndarray | None = None  # (K, n, 2) wind flown through (0 in still air)
 
     @classmethod
     def allocate(cls, k: int, n: int, d: int) -> Log:
@@ -52,8 +59,10 @@ class Log:
             t=np.zeros(k), uav=np.zeros((k, n, 4)), target=np.zeros((k, 4)),
             visible=np.zeros((k, n), bool), team_visible=np.zeros(k, bool),
             bank_cmd=np.zeros((k, n)), clearance=np.full((k, n), np.inf),
+            obstacle_clearance=np.full((k, n), np.inf),
             seen_xy=np.zeros((k, 2)), decision_t=np.zeros(d), decision_ms=np.zeros(d),
             decision_iter=np.full(d, np.nan), decision_cost=np.full(d, np.nan),
+            detected=np.zeros(k, bool), est_xy=np.zeros((k, 2)), wind=np.zeros((k, n, 2)),
         )
 
     def truncate(self, d: int) -> None:
@@ -83,9 +92,22 @@ class RunResult:
             "options": to_plain(self.planner.options),
             "seed": self.seed,
             "duration_s": self.formulation.sim.duration,
+            "guard": self.formulation.sim.guard,
+            **({} if self.formulation.sim.guard else {"unsafe": True}),
             "metrics": self.metrics,
             "statuses": self.statuses,
         }
+
+
+def _guards(form: Formulation, aircraft: tuple[DubinsAircraft, ...]) -> list[NFZGuard]:
+    """One simulator-level NFZ guard per UAV (none when ``sim.guard`` is off): the command
+    a planner returns is held for one decision period, so the guard checks that hold
+    (thesis 3.3.1, "no autonomous drone should ever enter into such a zone")."""
+    if not form.sim.guard:
+        return []
+    hold = form.sim.dt * form.sim.decide_every
+    return [NFZGuard(form.world, ac, hold, form.sim.dt, form.sim.guard_buffer,
+                     **guard_wind(form.wind)) for ac in aircraft]
 
 
 def _streams(seed: int, n_uav: int) -> list[np.random.Generator]:
@@ -102,13 +124,17 @@ def _as_banks(decision: Decision, idx: tuple[int, ...]) -> np.ndarray:
 
 
 def _arc_clearance(world: Any, states: np.ndarray, banks: np.ndarray,
-                   aircraft: tuple[DubinsAircraft, ...], dt: float) -> np.ndarray:
-    """Least NFZ clearance along each UAV's arc for this tick (n,)."""
+                   aircraft: tuple[DubinsAircraft, ...], dt: float,
+                   wind: np.ndarray | None = None) -> np.ndarray:
+    """Least NFZ clearance along each UAV's arc for this tick (n,); ``wind`` (n, 2)."""
     out = np.empty(len(states))
     for i, (s, b, ac) in enumerate(zip(states, banks, aircraft, strict=True)):
-        m = max(1, math.ceil(ac.speed * dt / ARC_SAMPLE_M))
+        speed = ac.speed if wind is None else ac.speed + float(np.hypot(*wind[i]))
+        m = max(1, math.ceil(speed * dt / ARC_SAMPLE_M))
         frac = np.linspace(0.0, 1.0, m + 1)
         x, y, _ = arc_step(s[0], s[1], s[2], turn_rate(b, ac.speed, ac.g), ac.speed, dt * frac)
+        if wind is not None:  # air-relative arc plus the drift
+            x, y = x + wind[i, 0] * dt * frac, y + wind[i, 1] * dt * frac
         out[i] = float(np.min(world.nfz_clearance(np.stack([x, y], axis=-1))))
     return out
 
@@ -132,6 +158,11 @@ def simulate(formulation: Formulation, planner: str | PlannerSpec | None = None,
     altitude = np.array([u.altitude for u in form.uavs])
     target = make_target(form, rngs[0])
     planners = make_planners(form, spec, rngs)
+    guards = _guards(form, aircraft)
+    wind_rng, detect_rng = extra_streams(seed, n)
+    wind = make_wind(form, aircraft, wind_rng)
+    perception = (None if form.detection.estimator == "full" else
+                  Perception(form, cameras, target.state, detect_rng))
 
     states = np.array([[*u.position, u.heading, u.bank] for u in form.uavs], dtype=float)
     bank_cmd = states[:, 3].copy()
@@ -142,6 +173,7 @@ def simulate(formulation: Formulation, planner: str | PlannerSpec | None = None,
     statuses: Counter[str] = Counter()
     d = 0
     has_nfz = world.has_nfz
+    has_occluders = world.n_occluders > 0
     observers = np.empty((n, 3))
     observers[:, 2] = altitude
     wall0 = time.perf_counter()
@@ -154,13 +186,17 @@ def simulate(formulation: Formulation, planner: str | PlannerSpec | None = None,
         vis = np.array([cam.sees(states[i], altitude[i], tstate[:2]) for i, cam in
                         enumerate(cameras)]) & los
         team = bool(vis.any())
-        if team:
-            seen, seen_t = tstate.copy(), t
+        if perception is None:  # full information (the thesis's assumption, 5.1)
+            told_vis, told = vis, team
+            if team:
+                seen, seen_t = tstate.copy(), t
+        else:  # noisy detections through the estimator
+            told_vis, told, seen, seen_t = perception.sense(t, states[:, :2], vis, tstate[:2])
         # 2 target acts
         target.act(t, states.copy())
         # 3 decide
         if k % every == 0:
-            obs = Observation(t, states.copy(), vis.copy(), team, seen[:2].copy(),
+            obs = Observation(t, states.copy(), told_vis.copy(), told, seen[:2].copy(),
                               float(seen[2]), float(seen[3]), seen_t)
             for pl, idx in planners:
                 t0 = time.perf_counter()
@@ -178,11 +214,18 @@ def simulate(formulation: Formulation, planner: str | PlannerSpec | None = None,
                 if "cost" in info:
                     log.decision_cost[d] = float(info["cost"])
                 d += 1
+            # 3b safety by construction: every command passes the simulator's NFZ guard
+            for i, guard in enumerate(guards):
+                bank_cmd[i], overridden = guard.filter(states[i], bank_cmd[i])
+                counters["guard_overrides"] += int(overridden)
         # 4 advance
         applied = np.array([ac.applied_bank(states[i, 3], bank_cmd[i], dt)
                             for i, ac in enumerate(aircraft)])
+        w = None if wind is None else wind.sample(states)
         if has_nfz:
-            log.clearance[k] = _arc_clearance(world, states, applied, aircraft, dt)
+            log.clearance[k] = _arc_clearance(world, states, applied, aircraft, dt, w)
+        if has_occluders:  # the thesis-reading V_is flags (5.5.1), at the ticks
+            log.obstacle_clearance[k] = world.occluder_clearance(states[:, :2])
         log.t[k] = t
         log.uav[k] = states
         log.target[k] = tstate
@@ -190,13 +233,22 @@ def simulate(formulation: Formulation, planner: str | PlannerSpec | None = None,
         log.team_visible[k] = team
         log.bank_cmd[k] = bank_cmd
         log.seen_xy[k] = seen[:2]
+        log.detected[k] = told
+        log.est_xy[k] = seen[:2] if perception is None else perception.current()
+        if w is not None:
+            log.wind[k] = w
         for i, ac in enumerate(aircraft):
-            states[i] = ac.step_array(states[i], bank_cmd[i], dt)
+            states[i] = ac.step_array(states[i], bank_cmd[i], dt, None if w is None else w[i])
         target.advance(dt)
     wall = time.perf_counter() - wall0
     log.truncate(d)
     metrics = compute_metrics(log.team_visible, log.clearance, log.decision_ms, dt,
-                              form.flag_margin, wall, {c: counters[c] for c in COUNTERS})
+                              form.flag_margin, wall,
+                              {c: counters[c] for c in (*COUNTERS, "guard_overrides")},
+                              obstacle_clearance=log.obstacle_clearance)
+    metrics.update(estimation_metrics(log.team_visible, log.detected, log.est_xy,
+                                      log.target[:, :2], dt, form.detection.loss_after))
+    metrics.update(team_metrics(log.visible, log.uav[:, :, :2], log.target[:, :2], dt))
     metrics["wall_s"] = wall
     return RunResult(form, spec, int(seed), log, metrics, dict(sorted(statuses.items())))
 
