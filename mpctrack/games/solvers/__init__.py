@@ -16,9 +16,12 @@ One algorithm family per module, in the order of the thesis:
 * ``minimax``: adversarial search (6.5.2, Fig. 6.9);
 * ``pure``: pure Nash equilibria (6.5.3, eq. 6.17-6.18), exhaustive and tabu search;
 * ``zero_sum``: mixed strategies of zero-sum games (6.5.2), LP and double oracle;
+* ``bimatrix``: mixed Nash equilibria of general-sum games (beyond 6.5.3), support
+  enumeration and Lemke-Howson from nashpy;
 * ``result``: :class:`GameSolution` and :class:`GameSolverError`.
 """
 
+from mpctrack.games.solvers.bimatrix import equilibrium_gaps, lemke_howson, support_enumeration
 from mpctrack.games.solvers.minimax import local_minimax, minimax_one_ply
 from mpctrack.games.solvers.pure import (
     pure_nash_equilibria,
@@ -49,13 +52,16 @@ __all__ = [
     "cooperative_nash",
     "double_oracle",
     "double_oracle_search",
+    "equilibrium_gaps",
     "hierarchical_utility_max",
+    "lemke_howson",
     "local_minimax",
     "minimax_one_ply",
     "pareto_joint",
     "pure_nash_equilibria",
     "sample_mixed",
     "solve_zero_sum",
+    "support_enumeration",
     "tabu_pure_nash",
     "tabu_pure_nash_lazy",
     "tabu_search",
