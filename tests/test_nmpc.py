@@ -18,6 +18,7 @@ import pytest
 from mpctrack import load_formulation, simulate
 from mpctrack.costs.thesis import uav_stage_cost
 from mpctrack.interfaces import Observation
+from mpctrack.planners.mpc import codegen
 from mpctrack.planners.mpc.core import assign_slots, shift_plan
 from mpctrack.planners.mpc.ltv import LTVOptions
 from mpctrack.planners.mpc.nmpc import NMPCOptions
@@ -86,11 +87,13 @@ def _formulation(tmp_path, nfz=True, rate=None, occluders=True):
         kind = "nmpc"
         horizon = 8
         step_s = 2.0
+        compile = false
         {COST}
         [planners.ltv]
         kind = "ltv-mpc"
         horizon = 8
         step_s = 2.0
+        compile = false
         {COST}
         """)
     path = tmp_path / "nmpc-test.toml"
@@ -317,3 +320,39 @@ def test_astar_seed_is_the_best_of_the_tree_by_enumeration(tmp_path):
     assert min(costs) < min(greedy, hold) and step.init == "astar"  # the case tests the seed
     p = pl.plan(obs)
     assert p.info["solver_failures"] == 0 and p.info["init"] == step.init
+
+
+# ------------------------------------------------------------------ compiled code
+def test_compiled_plans_equal_interpreted_and_compile_once(tmp_path, monkeypatch, capsys):
+    """compile = true: the C-generated NLP functions give the interpreted plan to 1e-8 along
+    a closed loop (every decision re-planned by both from the same observation); a second
+    planner of the same structure loads the cached library (no compiler run); with no C
+    compiler, one warning line and the interpreted path."""
+    if codegen.compiler() is None:
+        pytest.skip("no C compiler on this machine")
+    monkeypatch.setenv("MPCTRACK_CACHE", str(tmp_path / "cache"))
+    form = _formulation(tmp_path)
+    before = len(codegen.COMPILES)
+    fast = _planner(form, horizon=4, solver="fatrop", compile=True)
+    assert fast.compiled and len(codegen.COMPILES) == before + 1
+    again = _planner(form, horizon=4, solver="fatrop", compile=True)
+    assert again.compiled and len(codegen.COMPILES) == before + 1  # from the cache
+    slow = _planner(form, horizon=4, solver="fatrop", compile=False)
+    assert not slow.compiled
+    state, target = np.array([-300.0, -50.0, 0.3, 0.0]), np.array([-100.0, -150.0])
+    for i in range(6):
+        obs = _obs(state, target, t=2.0 * i)
+        a, b = fast.plan(obs), slow.plan(obs)
+        assert a.info["solver_failures"] == b.info["solver_failures"] == 0
+        assert np.max(np.abs(fast.stored.u - slow.stored.u)) < 1e-8
+        assert abs(a.info["cost"] - b.info["cost"]) <= 1e-8 * (1 + abs(b.info["cost"]))
+        state = np.array(fast.ac.step(*state, a.bank, 2.0))
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setattr(codegen, "_WARNED", [])
+    capsys.readouterr()
+    plain = _planner(form, horizon=5, solver="fatrop", compile=True)
+    plain2 = _planner(form, horizon=5, solver="ipopt", compile=True)
+    assert not plain.compiled and not plain2.compiled
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no C compiler" in err[0]

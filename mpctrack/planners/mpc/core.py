@@ -109,6 +109,11 @@ class MPCOptions(SearchOptions):
         "D of the greedy fallback and of the greedy initial guess", ge=1, le=1001, default=41)
     max_iter: int = option(
         "solver iteration limit (0 forces a failure, for tests)", ge=0, le=100000, default=100)
+    compile: bool = option(
+        "generate C for the CasADi functions and build it with the system compiler (cached "
+        "on disk per problem structure, mpctrack.planners.mpc.codegen); without a compiler, "
+        "one warning and the interpreted functions",
+        default=True)
 
 
 # ------------------------------------------------------------------- shared problem
@@ -392,8 +397,10 @@ class MPCProblem:
     def plan(self, obs: Observation, partners: Sequence[tuple[np.ndarray, np.ndarray]] = ()
              ) -> Plan:
         """One decision: prepare, solve, fall back if needed, guard (module docstring)."""
+        t0 = time.perf_counter()
         step = self.prepare(obs, partners)
         state = step.state
+        prepare_ms = (time.perf_counter() - t0) * 1e3
         t0 = time.perf_counter()
         try:
             ok, u, info, stored = self.solve(step)
@@ -406,6 +413,7 @@ class MPCProblem:
         if ok and not np.all(np.isfinite(u)):
             ok, info = False, {**info, "status": "nan"}
         info = {**info, **step.counts, "init": step.init, "solve_ms": solve_ms,
+                "prepare_ms": prepare_ms,
                 "solver_failures": int(not ok), "fallbacks": int(not ok)}
         if ok:
             u, xs = self.rollout(state, u)

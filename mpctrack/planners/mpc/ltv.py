@@ -37,6 +37,7 @@ import osqp
 import scipy.sparse as sp
 
 from mpctrack.dynamics.xp import CASADI
+from mpctrack.planners.mpc.codegen import compiled_functions
 from mpctrack.planners.mpc.core import MPCOptions, MPCProblem, Step, Stored
 from mpctrack.problem.config import option
 from mpctrack.problem.registry import register_planner
@@ -139,6 +140,11 @@ class LTVMPC(MPCProblem):
         j = self.stage_cost(X[0], X[1], X[2], t[0], t[1], occ, pxy)
         hess, grad = casadi.hessian(j, X)
         self.quad = casadi.Function("quad", [X, t, occ, part], [j, grad, hess]).map(N)
+        self.compiled = False
+        if self.opts.compile:
+            lib = compiled_functions("ltv", [self.dyn, self.sub, self.quad])
+            if lib is not None:
+                (self.dyn, self.sub, self.quad), self.compiled = lib, True
 
     # -------------------------------------------------------------------- pattern
     def _build_pattern(self) -> None:

@@ -33,6 +33,7 @@ import casadi
 import numpy as np
 
 from mpctrack.dynamics.xp import CASADI
+from mpctrack.planners.mpc.codegen import compiled_nlpsol
 from mpctrack.planners.mpc.core import MPCOptions, MPCProblem, Step, Stored
 from mpctrack.problem.config import ConfigValueError, option
 from mpctrack.problem.registry import register_planner
@@ -103,7 +104,13 @@ class NMPC(MPCProblem):
         super().__init__(ctx, opts)
         t0 = time.perf_counter()
         nlp, self.lay = self._build_nlp()
-        self.solver = casadi.nlpsol("nmpc", *self._plugin(opts), nlp, self._solver_opts(opts))
+        plugin, sopts = self._plugin(opts)[0], self._solver_opts(opts)
+        self.solver = casadi.nlpsol("nmpc", plugin, nlp, sopts)
+        self.compiled = False
+        if opts.compile:
+            lib = compiled_nlpsol("nmpc", plugin, self.solver, sopts)
+            if lib is not None:
+                self.solver, self.compiled = lib, True
         self.build_s = time.perf_counter() - t0
         self.lbx, self.ubx = self._bounds()
         self.last: dict[str, np.ndarray] | None = None
@@ -271,7 +278,10 @@ class NMPC(MPCProblem):
         _, u = self.unpack(w)
         self.last = {"w": w, "g": np.asarray(sol["g"], float).ravel(), "lbg": lbg, "ubg": ubg,
                      "lbx": lbx, "ubx": ubx}
-        info = {"status": status, "iterations": iters, "nlp_cost": float(sol["f"])}
+        info = {"status": status, "iterations": iters, "nlp_cost": float(sol["f"]),
+                "fun_ms": 1e3 * sum(float(v) for k, v in st.items()
+                                    if k.startswith("t_wall_nlp")),
+                "qp_ms": 1e3 * float(st.get("t_wall_QP", 0.0))}
         if self.slack:
             info["slack_max_m"] = float(np.max(w[np.concatenate(self.lay.slack)], initial=0.0))
         stored = Stored(0.0, u.copy(), np.asarray(sol["lam_x"], float).ravel(),

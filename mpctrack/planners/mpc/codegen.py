@@ -1,0 +1,130 @@
+"""Compiled CasADi functions for the MPC planners, cached on disk.
+
+CasADi generates C for the functions an NLP solver evaluates (objective, constraints, their
+derivatives, the Lagrangian Hessian: ``Function.generate_dependencies``) or for plain
+functions (``CodeGenerator``); the system C compiler builds a shared library; ``nlpsol`` or
+``casadi.external`` load it. The library is cached under a key of the generated source (which
+spells out the whole problem structure: sparsity, expression graph, baked-in constants),
+the CasADi version and the compiler flags, in ``$MPCTRACK_CACHE`` or ``~/.cache/mpctrack``,
+so the compiler runs once per structure and machine, not once per run. Concurrent runs
+(the sweep executors) compile into a temporary name and rename atomically.
+
+Without a C compiler (``$CC``, ``cc``, ``gcc``, ``clang``): one warning line on stderr per
+process, and the interpreted functions are used.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import casadi
+
+FLAGS = ("-O1", "-fPIC", "-shared")  # choice: -O1 compiles 4x faster than -O2, runs as fast
+_WARNED: list[bool] = []
+_LOCK = threading.Lock()
+COMPILES: list[str] = []  # keys compiled by this process (tests count compiler runs)
+
+
+def cache_dir() -> Path:
+    """``$MPCTRACK_CACHE`` or ``~/.cache/mpctrack``."""
+    env = os.environ.get("MPCTRACK_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "mpctrack"
+
+
+def compiler() -> str | None:
+    """The system C compiler (``$CC`` first), or None."""
+    for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if name and shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def _warn(reason: str) -> None:
+    if not _WARNED:
+        _WARNED.append(True)
+        print(f"mpctrack: warning: {reason}; the MPC planners run interpreted", file=sys.stderr)
+
+
+def _library(source: str, stem: str) -> Path | None:
+    """The shared library built from C ``source``: from the cache, or compiled into it."""
+    cc = compiler()
+    if cc is None:
+        _warn("no C compiler found ($CC, cc, gcc, clang)")
+        return None
+    key = hashlib.sha256("\n".join([casadi.__version__, *FLAGS, source]).encode()).hexdigest()
+    folder = cache_dir()
+    lib = folder / f"{stem}_{key[:24]}.so"
+    if lib.exists():
+        return lib
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        src = Path(tmp) / f"{stem}.c"
+        src.write_text(source)
+        out = Path(tmp) / f"{stem}.so"
+        run = subprocess.run([cc, *FLAGS, str(src), "-o", str(out), "-lm"], capture_output=True,
+                             text=True)
+        if run.returncode != 0:
+            _warn(f"the C compiler failed ({run.stderr.strip().splitlines()[-1:]})")
+            return None
+        os.replace(out, lib)
+    COMPILES.append(key)
+    return lib
+
+
+def _source(generate: Any) -> str:
+    """The C text that ``generate(directory)`` writes as ``gen.c``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        generate(tmp)
+        return (Path(tmp) / "gen.c").read_text()
+
+
+def compiled_nlpsol(name: str, plugin: str, interpreted: casadi.Function,
+                    opts: dict[str, Any]) -> casadi.Function | None:
+    """``nlpsol(name, plugin, <compiled NLP functions>, opts)`` for the NLP of the
+    ``interpreted`` solver, or None (no compiler: the caller keeps ``interpreted``)."""
+    if compiler() is None:
+        _warn("no C compiler found ($CC, cc, gcc, clang)")
+        return None
+    def generate(d: str) -> None:  # generate_dependencies writes into the working directory
+        with _LOCK:
+            here = os.getcwd()
+            os.chdir(d)
+            try:
+                interpreted.generate_dependencies("gen.c", {"with_header": False})
+            finally:
+                os.chdir(here)
+
+    source = _source(generate)
+    lib = _library(source, f"nlp_{plugin}")
+    return None if lib is None else casadi.nlpsol(name, plugin, str(lib), opts)
+
+
+def compiled_functions(stem: str, functions: Sequence[casadi.Function]
+                       ) -> list[casadi.Function] | None:
+    """The ``functions`` compiled into one library (same names, same signatures), or None."""
+    if compiler() is None:
+        _warn("no C compiler found ($CC, cc, gcc, clang)")
+        return None
+
+    def generate(d: str) -> None:
+        gen = casadi.CodeGenerator("gen.c", {"with_header": False})
+        for f in functions:
+            gen.add(f)
+        gen.generate(d + os.sep)
+
+    lib = _library(_source(generate), stem)
+    if lib is None:
+        return None
+    return [casadi.external(f.name(), str(lib)) for f in functions]
+
+
+__all__ = ["cache_dir", "compiled_functions", "compiled_nlpsol", "compiler"]
