@@ -44,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     keys = sorted(k for k in set(a) | set(b) if k[0].startswith(args.only))
     diffs = 0
     compared = 0
+    added: set[str] = set()
     for k in keys:
         if k not in a or k not in b:
             print(f"{k}: only in {'after' if k in b else 'before'}")
@@ -54,12 +55,17 @@ def main(argv: list[str] | None = None) -> int:
         for m in sorted((set(ma) | set(mb)) - TIMING):
             if m.startswith("decision_ms") or m.endswith("_ms"):
                 continue
+            if m not in ma:
+                added.add(m)
+                continue
             if not same(ma.get(m), mb.get(m)):
                 print(f"{k}: {m}: {ma.get(m)!r} -> {mb.get(m)!r}")
                 diffs += 1
         if a[k].get("formulation_hash") != b[k].get("formulation_hash"):
             print(f"{k}: formulation_hash {a[k].get('formulation_hash')} -> "
                   f"{b[k].get('formulation_hash')}")
+    if added:
+        print(f"metrics new in after (not compared): {', '.join(sorted(added))}")
     print(f"{compared} runs compared, {diffs} differences (timing fields aside)")
     return 1 if diffs else 0
 

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from mpctrack.problem.config import FormulationError
+from mpctrack.problem.registry import PLUGINS_ENV
 
 ARGS = "<command line>"
 
@@ -55,14 +56,51 @@ def _duration(text: str) -> float:
     return v
 
 
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """--help shows every default (argparse shows it only for options with a help text)."""
+
+    def _format_action(self, action: argparse.Action) -> str:
+        if action.help is None and action.option_strings:
+            action.help = "(default: %(default)s)"
+        return super()._format_action(action)
+
+
+def _common() -> argparse.ArgumentParser:
+    c = argparse.ArgumentParser(add_help=False)
+    c.add_argument("--plugin", action="append", default=[], metavar="MODULE_OR_FILE",
+                   help="import a plugin (a module name or a .py file) that registers "
+                        "planners, targets, predictors, cost terms or tables; repeatable; "
+                        f"${PLUGINS_ENV} adds more")
+    return c
+
+
+def _overrides(c: argparse.ArgumentParser) -> None:
+    c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="sets",
+                   help="override a formulation key (dotted path, TOML value: "
+                        "uav.0.speed=18, planners.astar.horizon=8); repeatable")
+
+
 def build_parser() -> Parser:
     p = Parser(prog="mpctrack", description="UAV ground-target tracking toolbox "
-                                            "(Theodorakopoulos 2009, reproduced and extended)")
+                                            "(Theodorakopoulos 2009, reproduced and extended)",
+               formatter_class=HelpFormatter)
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
+    common = _common()
 
-    sub.add_parser("list", help="formulations, planners, target behaviours and tables")
+    def add(name: str, **kw: Any) -> Parser:
+        return sub.add_parser(name, parents=[common], formatter_class=HelpFormatter, **kw)
 
-    r = sub.add_parser("run", help="simulate one formulation with one planner")
+    add("list", help="formulations, planners, target behaviours and tables")
+
+    s = add("schema", help="every formulation key and planner option: type, default, bounds, "
+                           "unit, doc")
+    s.add_argument("what", nargs="?", help="a section (sim, world, uav, target, metrics, …), a "
+                                           "planner kind (astar), a target behaviour, or "
+                                           "cost-terms; omit to list them")
+    s.add_argument("--markdown", action="store_true",
+                   help="print the whole reference as Markdown (docs/formulation.md)")
+
+    r = add("run", help="simulate one formulation with one planner")
     r.add_argument("formulation", help="a .toml path or a shipped formulation name")
     r.add_argument("--planner", help="planner variant (default: the formulation's)")
     r.add_argument("--seed", type=_positive_int("--seed", 0), default=0)
@@ -72,8 +110,9 @@ def build_parser() -> Parser:
     r.add_argument("--gif", action="store_true", help="save an animation of the run")
     r.add_argument("--save-log", action="store_true",
                    help="store the log arrays (DIR/logs/*.npz) for `mpctrack plot`")
+    _overrides(r)
 
-    b = sub.add_parser("bench", help="formulations × planners × seeds, with a report")
+    b = add("bench", help="formulations × planners × seeds, with a report")
     b.add_argument("formulations", nargs="+")
     b.add_argument("--planners", help="comma-separated variants (default: each formulation's)")
     b.add_argument("--seeds", type=_positive_int("--seeds"), default=3)
@@ -85,12 +124,16 @@ def build_parser() -> Parser:
     b.add_argument("--resume", action="store_true", help="skip runs already in results.jsonl")
     b.add_argument("--save-logs", action="store_true",
                    help="store every run's log arrays (DIR/logs/*.npz) for `mpctrack plot`")
+    _overrides(b)
+    b.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="sweep a formulation key; several --grid make their Cartesian "
+                        "product, each combination a variant recorded with its overrides")
 
-    pl = sub.add_parser("plot", help="re-draw figures from a results directory, no re-run")
+    pl = add("plot", help="re-draw figures from a results directory, no re-run")
     pl.add_argument("results_dir")
     pl.add_argument("--gif", action="store_true", help="also animate each stored log")
 
-    q = sub.add_parser("reproduce", help="reproduce thesis tables (table-4.1 … or all)")
+    q = add("reproduce", help="reproduce thesis tables (table-4.1 … or all)")
     q.add_argument("tables", nargs="+", help="table names, or 'all'")
     q.add_argument("--quick", action="store_true", help="fewer seeds, shorter runs")
     q.add_argument("--out", default="runs/reproduce")
@@ -99,7 +142,142 @@ def build_parser() -> Parser:
     q.add_argument("--scheduler")
     q.add_argument("--resume", action="store_true")
     q.add_argument("--no-figures", action="store_true")
+    q.add_argument("--seeds", type=_positive_int("--seeds"), default=None,
+                   help="seeds per cell for every table (default: the table's own)")
+    _add_compare_parsers(add)
     return p
+
+
+def _add_compare_parsers(add: Any) -> None:
+    """``instances`` and ``compare`` (issue 14; mpctrack.experiments.compare)."""
+    i = add("instances", help="freeze decision points of a reference planner into instance sets")
+    i.add_argument("formulation", nargs="?", help="formulation (omit with --shipped)")
+    i.add_argument("--planner", help="reference planner variant (default: the formulation's)")
+    i.add_argument("--count", type=_positive_int("--count"), default=50)
+    i.add_argument("--sequences", type=_positive_int("--sequences"), default=5)
+    i.add_argument("--seed", type=_positive_int("--seed", 0), default=0)
+    i.add_argument("--duration", type=_duration, default=120.0, help="each flight, s")
+    i.add_argument("--w-track", type=_positive_float("--w-track"), default=0.1,
+                   help="w_track of the non-flat set (CostOptions.w_track)")
+    i.add_argument("--out", default="instances")
+    i.add_argument("--shipped", action="store_true",
+                   help="build the sets of every table-4.x/5.x row with a predictive planner")
+    c = add("compare", help="every planner on the same instance sets: gaps, profiles")
+    c.add_argument("instances", nargs="+", help="instance set directories (or their parents)")
+    c.add_argument("--planners", required=True,
+                   help="comma-separated variants, e.g. astar-pred,nmpc-pred[solver=rti],do-mpc")
+    c.add_argument("--warm", action="store_true", help="also solve warm along each sequence")
+    c.add_argument("--repeats", type=_positive_int("--repeats"), default=3)
+    c.add_argument("--out", default="runs/compare")
+    c.add_argument("--workers", type=_positive_int("--workers"), default=2)
+    c.add_argument("--executor", choices=("serial", "processes", "dask"), default=None)
+    c.add_argument("--scheduler")
+    c.add_argument("--resume", action="store_true", help="skip solves already in solves.jsonl")
+
+
+def _positive_float(name: str):  # noqa: ANN202 - an argparse type
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not (math.isfinite(v) and v > 0):
+            raise argparse.ArgumentTypeError(f"{name} must be a positive number, got {text!r}")
+        return v
+    return conv
+
+
+def _split_labels(text: str) -> list[str]:
+    """Comma-separated labels; commas inside [...] stay with their label."""
+    out, depth, cur = [], 0, ""
+    for ch in text:
+        depth += (ch == "[") - (ch == "]")
+        if ch == "," and depth == 0:
+            out.append(cur.strip())
+            cur = ""
+        else:
+            cur += ch
+    return [x for x in [*out, cur.strip()] if x]
+
+
+def _shipped_sources() -> list[tuple[str, str]]:
+    """(formulation, reference variant) of every table-4.x/5.x row that has a one-UAV
+    predictive cell: its A* variant, else NMPC, greedy, LTV-MPC (in that order)."""
+    from mpctrack.planners.search import SearchOptions
+    from mpctrack.problem.config import to_plain
+    from mpctrack.problem.load import find_formulation
+    from mpctrack.reproduce.spec import tables
+    from mpctrack.sim.build import load_formulation
+
+    rank = {"astar": 0, "nmpc": 1, "greedy": 2, "ltv-mpc": 3}
+    forms: dict[str, Any] = {}
+    pairs: list[tuple[str, str]] = []
+    for name, spec in tables().items():
+        if not name.startswith(("table-4", "table-5", "prelim-5")):
+            continue
+        for row in spec.rows:
+            cands = []
+            for col in spec.columns:
+                cell = spec.cells.get((row, col))
+                if cell is None:
+                    continue
+                if cell.formulation not in forms:
+                    forms[cell.formulation] = load_formulation(find_formulation(cell.formulation))
+                form = forms[cell.formulation]
+                ps = form.planner_spec(cell.planner)
+                if isinstance(ps.options, SearchOptions) and len(form.uavs) == 1:
+                    pred = json.dumps([ps.options.predictor, to_plain(ps.options.prediction)],
+                                      sort_keys=True)
+                    cands.append((rank.get(ps.kind, 9), cell.formulation, cell.planner, pred))
+            if cands:
+                pairs.append(min(cands))
+    best: dict[tuple[str, str], tuple[int, str, str, str]] = {}
+    for c in pairs:  # one set per formulation and predictor: the best-ranked reference
+        if (c[1], c[3]) not in best or c < best[(c[1], c[3])]:
+            best[(c[1], c[3])] = c
+    return list(dict.fromkeys((c[1], c[2]) for c in pairs if best[(c[1], c[3])] == c))
+
+
+def cmd_instances(args: argparse.Namespace) -> int:
+    from mpctrack.experiments.compare import zero_cost_share
+    from mpctrack.experiments.instances import InstanceOptions, build_set
+    from mpctrack.problem.load import find_formulation
+    from mpctrack.sim.build import load_formulation
+
+    opts = InstanceOptions(args.count, args.sequences, args.seed, args.duration, args.w_track)
+    if args.shipped:
+        pairs = _shipped_sources()
+    elif args.formulation:
+        pairs = [(args.formulation, args.planner)]
+    else:
+        raise UsageError("instances", "name a formulation, or --shipped")
+    for fname, ref in pairs:
+        form = load_formulation(find_formulation(fname))
+        ref = ref or form.planner
+        out = Path(args.out) / f"{form.name}.{ref}" if args.shipped else Path(args.out)
+        for d in build_set(form, ref, out, opts):
+            share = zero_cost_share(d)
+            print(f"{d}: {opts.count} instances of {form.name} · {ref}; J_p = 0 on "
+                  f"{100 * share:.1f} % (exhaustive enumeration)")
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from mpctrack.experiments.compare import CompareOptions, compare
+    from mpctrack.experiments.compare_report import summary
+
+    labels = _split_labels(args.planners)
+    if not labels:
+        raise UsageError("--planners", "name at least one planner")
+    opts = CompareOptions(repeats=args.repeats, warm=args.warm)
+    df = compare(args.instances, labels, args.out, opts, _executor(args), args.workers,
+                 args.scheduler, args.resume, progress=True)
+    if len(df):
+        cols = ["set", "solver", "gap_mean", "within_1pct", "failures", "time_med_ms",
+                "within_per_ms"]
+        print(summary(df)[cols].to_string(index=False))
+    print(f"report: {Path(args.out) / 'report.md'}", file=sys.stderr)
+    return 0
 
 
 def _executor(args: argparse.Namespace) -> str:
@@ -134,16 +312,22 @@ def cmd_list() -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from mpctrack.experiments.results import ResultsWriter, safe_name, save_log
     from mpctrack.problem.load import find_formulation
-    from mpctrack.sim.build import load_formulation
+    from mpctrack.sim.build import load_formulation, with_world
     from mpctrack.sim.loop import simulate
 
     form = load_formulation(find_formulation(args.formulation))
-    spec = form.planner_spec(args.planner)
+    changes = parse_sets(args.sets)
+    if changes:
+        form = with_world(form.override(changes))
+    spec = planner_spec(form, args.planner)
     if args.duration is not None:
         form = form.with_duration(args.duration)
     result = simulate(form, spec, seed=args.seed)
     out = Path(args.out)
-    ResultsWriter(out).append(result.record())
+    record = result.record()
+    if changes:
+        record["overrides"] = changes
+    ResultsWriter(out).append(record)
     m = result.metrics
     print(f"{form.name} · {spec.name} · seed {args.seed} · {m['duration_s']:.0f} s simulated")
     for key in ("visibility_ratio", "vis_loss_s", "score", "nfz_incursions",
@@ -171,19 +355,27 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from mpctrack.experiments.report import bench_report
     from mpctrack.experiments.results import write_atomic
     from mpctrack.experiments.sweep import Job, run_sweep
+    from mpctrack.problem import registry
     from mpctrack.problem.load import find_formulation
-    from mpctrack.sim.build import load_formulation
+    from mpctrack.sim.build import load_formulation, with_world
 
     jobs = []
+    sets = parse_sets(args.sets)
+    variants = [{**sets, **combo} for combo in parse_grid(args.grid)]
+    plugins = tuple(registry.plugins())
     for name in args.formulations:
         path = find_formulation(name)
-        form = load_formulation(path)
-        names = args.planners.split(",") if args.planners else [form.planner]
-        for planner in names:
-            form.planner_spec(planner.strip())  # validate before any output
-            log_dir = str(Path(args.out)) if args.save_logs else None
-            jobs += [Job(str(path), planner.strip(), s, args.duration, log_dir)
-                     for s in range(args.seeds)]
+        base = load_formulation(path)
+        names = args.planners.split(",") if args.planners else [base.planner]
+        for changes in variants:
+            form = with_world(base.override(changes)) if changes else base  # validate now
+            for planner in names:
+                planner_spec(form, planner.strip())  # validate before any output
+                log_dir = str(Path(args.out)) if args.save_logs else None
+                jobs += [Job(str(path), planner.strip(), s, args.duration, log_dir,
+                             overrides=json.dumps(changes, sort_keys=True) if changes else "",
+                             plugins=plugins)
+                         for s in range(args.seeds)]
     records, failures = run_sweep(jobs, args.out, _executor(args), args.workers, args.scheduler,
                                   args.resume)
     text = bench_report(records)
@@ -204,7 +396,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         if n not in known:
             raise UsageError("reproduce", f"unknown table {n!r} (known: {', '.join(known)}, all)")
     text, failures = run_tables(names, args.quick, args.out, _executor(args), args.workers,
-                                args.scheduler, args.resume, figures=not args.no_figures)
+                                args.scheduler, args.resume, figures=not args.no_figures,
+                                seeds=args.seeds)
     print(text)
     print(f"report: {Path(args.out) / 'report.md'}", file=sys.stderr)
     return 1 if failures else 0
@@ -238,11 +431,133 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def parse_value(text: str) -> Any:
+    """A ``--set`` / ``--grid`` value: a TOML value (18, 1.5, true, "a", [1, 2]); a bare
+    word that is not TOML is taken as a string (``planner=astar``)."""
+    import tomllib
+
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        if text and all(ch.isalnum() or ch in "-_." for ch in text):
+            return text
+        raise UsageError("--set", f"not a TOML value: {text!r} (quote strings: '\"text\"')"
+                         ) from None
+
+
+def parse_sets(items: Sequence[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` items → ``{key: value}`` (later items win)."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise UsageError("--set", f"expected KEY=VALUE, got {item!r}")
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
+def _split_top(text: str) -> list[str]:
+    """Split at commas outside brackets and quotes (``[1,2],[3,4]`` is two values)."""
+    parts, depth, quote, cur = [], 0, "", []
+    for ch in text:
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            parts.append("".join(cur))
+            cur = []
+            continue
+        cur.append(ch)
+    parts.append("".join(cur))
+    return [p.strip() for p in parts]
+
+
+def parse_grid(items: Sequence[str]) -> list[dict[str, Any]]:
+    """``KEY=V1,V2`` items → their Cartesian product, one dict per combination ([{}] when
+    there is no grid)."""
+    import itertools
+
+    axes = []
+    for item in items:
+        key, sep, values = item.partition("=")
+        if not sep or not key.strip() or not values.strip():
+            raise UsageError("--grid", f"expected KEY=V1,V2,..., got {item!r}")
+        axes.append([(key.strip(), parse_value(v)) for v in _split_top(values)])
+    return [dict(combo) for combo in itertools.product(*axes)]
+
+
+def planner_spec(form: Any, name: str | None) -> Any:
+    """The planner variant ``name`` of ``form``; an unknown name is an error of the
+    command line (``--planner``), with the nearest known name suggested."""
+    import difflib
+
+    if name is None:
+        return form.planner_spec(None)
+    try:
+        return form.planner_spec(name)
+    except FormulationError as err:
+        from mpctrack.problem import registry
+
+        known = sorted({*form.planners, *registry.planners()})
+        near = difflib.get_close_matches(name, known, n=1)
+        hint = f"; did you mean {near[0]!r}?" if near else ""
+        raise UsageError("--planner", f"unknown planner {name!r} for {form.name} "
+                                      f"(known: {', '.join(known)}){hint}") from err
+
+
+def cmd_schema(args: argparse.Namespace) -> int:
+    from mpctrack.problem.reference import markdown, rows_for, sections
+
+    if args.markdown:
+        print(markdown(), end="")
+        return 0
+    if not args.what:
+        for group, names in sections().items():
+            print(f"{group}:")
+            print("  " + ", ".join(names))
+        print("\nmpctrack schema NAME shows one of them; --markdown prints them all.")
+        return 0
+    title, rows = rows_for(args.what)
+    print(title)
+    width = max((len(r.key) for r in rows), default=10)
+    for r in rows:
+        extra = ", ".join(x for x in (r.type, f"default {r.default}", r.bounds,
+                                      r.unit and f"unit {r.unit}") if x)
+        print(f"  {r.key:<{width}}  {r.doc}  [{extra}]")
+    return 0
+
+
+def _load_plugins(refs: Sequence[str]) -> None:
+    """Load ``--plugin`` references here and hand them to worker processes (spawned
+    workers and Dask workers started from this process read ``$MPCTRACK_PLUGINS``)."""
+    import os
+
+    from mpctrack.problem import registry
+
+    if not refs:
+        return
+    paths = [str(Path(r).resolve()) if r.endswith(".py") else r for r in refs]
+    for r in paths:
+        if r.endswith(".py") and not Path(r).is_file():
+            raise UsageError("--plugin", f"no such file {r}")
+    registry.load_plugins(paths)
+    old = [p for p in os.environ.get(PLUGINS_ENV, "").split(os.pathsep) if p]
+    os.environ[PLUGINS_ENV] = os.pathsep.join(dict.fromkeys([*old, *paths]))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
+        _load_plugins(getattr(args, "plugin", []))
         handler: Any = {"list": lambda a: cmd_list(), "run": cmd_run, "bench": cmd_bench,
-                        "reproduce": cmd_reproduce, "plot": cmd_plot}[args.command]
+                        "reproduce": cmd_reproduce, "plot": cmd_plot,
+                        "schema": cmd_schema, "instances": cmd_instances,
+                        "compare": cmd_compare}[args.command]
         return handler(args)
     except (FormulationError, UsageError) as err:
         print(f"mpctrack: error: {err}", file=sys.stderr)

@@ -44,18 +44,20 @@ cost value.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
 import casadi
 import numpy as np
 
+from mpctrack.costs.scene import Scene
+from mpctrack.costs.user import CostTerms, user_terms_cost
 from mpctrack.dynamics.xp import NP, Namespace, wrap_angle
 from mpctrack.problem.config import ConfigValueError, option
 from mpctrack.world.geometry import shadow_centre
 
 if TYPE_CHECKING:
-    from mpctrack.world.world import World
+    pass
 
 __all__ = [
     "CostOptions",
@@ -74,6 +76,7 @@ __all__ = [
     "shadow_attraction_cost",
     "shadow_cost",
     "target_stage_cost",
+    "tracking_cost",
     "uav_stage_cost",
 ]
 
@@ -109,6 +112,22 @@ class CostOptions:
         "J_f form: thesis sin²(η−α) | one-sided sin²((η−α)/2)", default="thesis")
     smooth_m: float = option(
         "μ of the smooth hinge stand-in, m (0 = exact max(·,0))", ge=0, default=0.0)
+    terms: CostTerms = option(
+        "user cost terms added to J_i^d: [cost.terms.<name>] weight = w, then the term's "
+        "params (registered with mpctrack.problem.registry.register_cost_term)",
+        default=CostTerms())
+    w_track: float = option(
+        "w_track, weight of the tracking term |d − d*| (ours, off by default: a non-flat J_p, "
+        "mpctrack compare's non-flat instance sets)", ge=0, default=0.0)
+    d_track: float | None = option(
+        "d* of the tracking term, m (default: mid-band (R_min + R_max − ε)/2)", gt=0,
+        default=None)
+
+    @property
+    def track_distance(self) -> float:
+        """d* of :func:`tracking_cost` (default: the middle of eq. 5.2's flat band)."""
+        return self.d_track if self.d_track is not None else 0.5 * (self.r_min + self.r_max
+                                                                    - self.eps)
 
     def __post_init__(self) -> None:
         if self.r_min >= self.r_max - self.eps:
@@ -136,65 +155,6 @@ class TargetCostOptions:
     bounds_margin: float = option(
         "the bounds term starts this far inside world.bounds, m", ge=0, default=50.0)
     smooth_m: float = option("μ of the smooth hinge, m (0 = exact)", ge=0, default=0.0)
-
-
-# ------------------------------------------------------------------------------- scene
-def _empty2() -> np.ndarray:
-    return np.zeros((0, 2))
-
-
-def _empty1() -> np.ndarray:
-    return np.zeros(0)
-
-
-@dataclass(frozen=True, eq=False)
-class Scene:
-    """The obstacles the costs see, as discs (numpy constants in both namespaces).
-
-    ``nfz_*``: no-fly zones (J_o); ``occ_*``: visibility occluders, whose centres cast the
-    approximate shadows of eq. (5.3–5.5) and which are the target's ground obstacles
-    (eq. 5.14); ``bounds``: world rectangle; ``nfz_margin``: the world's R_cr.
-    """
-
-    nfz_centers: np.ndarray = field(default_factory=_empty2)
-    nfz_radii: np.ndarray = field(default_factory=_empty1)
-    occ_centers: np.ndarray = field(default_factory=_empty2)
-    occ_radii: np.ndarray = field(default_factory=_empty1)
-    bounds: np.ndarray = field(default_factory=lambda: np.array([-np.inf, -np.inf,
-                                                                 np.inf, np.inf]))
-    nfz_margin: float = 0.0
-
-    @classmethod
-    def from_world(cls, world: World) -> Scene:
-        """NFZs and occluders of ``world`` as discs (polygons by their bounding circle)."""
-        nc, nr = world.nfz_discs()
-        oc, orad, _ = world.occluder_discs()
-        return cls(np.asarray(nc, float).reshape(-1, 2), np.asarray(nr, float),
-                   np.asarray(oc, float).reshape(-1, 2), np.asarray(orad, float),
-                   np.asarray(world.bounds, float), float(world.nfz_margin))
-
-    def near(self, uav_xy: np.ndarray, reach: float, target_xy: np.ndarray, r_cr: float,
-             r_sh: float, c1: float) -> Scene:
-        """The sub-scene that can contribute to J_o and J_sh^d for a UAV within ``reach`` of
-        ``uav_xy`` and target positions ``target_xy`` (k, 2).
-
-        Exact, not approximate: a NFZ farther than R_cr + R_i + reach contributes 0 to
-        eq. (5.1); a shadow centre moves by |Δp|/c1 when the UAV moves by Δp (eq. 5.4), so
-        an occluder with |o − t| − (|o − p| + reach)/c1 ≥ R_sh for every target position t
-        contributes 0 to eq. (5.5).
-        """
-        p = np.asarray(uav_xy, float).reshape(2)
-        t = np.asarray(target_xy, float).reshape(-1, 2)
-        keep_nfz = np.linalg.norm(self.nfz_centers - p, axis=1) < r_cr + self.nfz_radii + reach
-        if len(self.occ_radii):
-            d_ot = np.linalg.norm(self.occ_centers[:, None] - t[None], axis=2).min(axis=1)
-            d_op = np.linalg.norm(self.occ_centers - p, axis=1)
-            keep_occ = d_ot - (d_op + reach) / c1 < r_sh
-        else:
-            keep_occ = np.zeros(0, bool)
-        return replace(self, nfz_centers=self.nfz_centers[keep_nfz],
-                       nfz_radii=self.nfz_radii[keep_nfz],
-                       occ_centers=self.occ_centers[keep_occ], occ_radii=self.occ_radii[keep_occ])
 
 
 # ----------------------------------------------------------------- namespace plumbing
@@ -318,7 +278,8 @@ def fov_cost(x: Any, y: Any, psi: Any, tx: Any, ty: Any, pan: float = 0.0,
 
 def uav_stage_cost(x: Any, y: Any, psi: Any, tx: Any, ty: Any, scene: Scene,
                    opts: CostOptions, pan: float = 0.0, xp: Namespace = NP) -> Any:
-    """J_i^d = w_e J_e + w_o J_o + w_f J_f + w_sh J_sh^d, eq. (5.7)."""
+    """J_i^d = w_e J_e + w_o J_o + w_f J_f + w_sh J_sh^d, eq. (5.7), plus the user terms
+    Σ w_u f_u of ``opts.terms`` (each ≥ 0, :mod:`mpctrack.costs.user`)."""
     r_cr = scene.nfz_margin if opts.r_cr is None else opts.r_cr
     mu = opts.smooth_m
     j = opts.w_e * range_cost(x, y, tx, ty, opts.r_min, opts.r_max, opts.eps, mu, xp)
@@ -329,7 +290,19 @@ def uav_stage_cost(x: Any, y: Any, psi: Any, tx: Any, ty: Any, scene: Scene,
                                         mu, xp)
     if opts.w_f > 0:
         j = j + opts.w_f * fov_cost(x, y, psi, tx, ty, pan, opts.fov_form, xp)
+    if opts.terms:
+        j = j + user_terms_cost(x, y, tx, ty, scene, opts.terms, xp)
+    if opts.w_track > 0:  # ours, off by default (CostOptions.w_track)
+        j = j + opts.w_track * tracking_cost(x, y, tx, ty, opts.track_distance, mu, xp)
     return j
+
+
+def tracking_cost(x: Any, y: Any, tx: Any, ty: Any, d_star: float, smooth_m: float = 0.0,
+                  xp: Namespace = NP) -> Any:
+    """|d − d*| = max(d − d*, 0) + max(d* − d, 0) (ours, no thesis equation): a V-shaped
+    range term that makes J_p non-flat inside eq. (5.2)'s band; smooth like the hinges."""
+    d = distance(tx - x, ty - y, xp)
+    return hinge(d - d_star, smooth_m, xp) + hinge(d_star - d, smooth_m, xp)
 
 
 def overlap_cost(x: Any, y: Any, px: Any, py: Any, tx: Any, ty: Any,

@@ -14,6 +14,7 @@ jobs whose key is already recorded.
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
@@ -37,6 +38,13 @@ class Job:
     seed: int
     duration: float | None = None
     log_dir: str | None = None  # save the run's log arrays there (for `mpctrack plot`)
+    overrides: str = ""  # JSON {dotted key: value} applied with Formulation.override
+    plugins: tuple[str, ...] = ()  # plugin modules / files every worker imports first
+
+    def formulation_of(self) -> Any:
+        """The job's formulation (loaded once per process), with its overrides."""
+        form = load_cached(self.formulation)
+        return form.override(json.loads(self.overrides)) if self.overrides else form
 
 
 @lru_cache(maxsize=64)
@@ -53,22 +61,26 @@ def load_cached(path: str) -> Any:
 
 def run_job(job: Job) -> dict[str, Any]:
     """Run one job and return its results record (executed in the worker)."""
+    from mpctrack.problem.registry import load_plugins
     from mpctrack.sim.loop import simulate
 
-    form = load_cached(job.formulation)
+    load_plugins(job.plugins)
+    form = job.formulation_of()
     res = simulate(form, job.planner, seed=job.seed, duration=job.duration)
     if job.log_dir is not None:
         from mpctrack.experiments.results import save_log
 
         save_log(res, job.log_dir)
     rec = res.record()
+    if job.overrides:
+        rec["overrides"] = json.loads(job.overrides)
     rec["key"] = run_key(rec)
     return rec
 
 
 def job_key(job: Job) -> str:
     """The results key a job will have, computed without running it."""
-    form = load_cached(job.formulation)
+    form = job.formulation_of()
     spec = form.planner_spec(job.planner)
     from mpctrack.problem.config import to_plain
 

@@ -31,9 +31,14 @@ from mpctrack.dynamics.models import arc_step, turn_rate
 from mpctrack.dynamics.xp import wrap_angle
 from mpctrack.interfaces import Decision, Observation
 from mpctrack.planners.safety import GuardOptions, guarded, make_guard
-from mpctrack.problem.config import option
+from mpctrack.problem.config import ConfigValueError, option
 from mpctrack.problem.registry import register_planner
-from mpctrack.targets.prediction import PredictionOptions, PredictorName, make_predictor
+from mpctrack.targets.prediction import (
+    PredictionOptions,
+    PredictorName,
+    known_predictors,
+    make_predictor,
+)
 
 if TYPE_CHECKING:
     from mpctrack.dynamics.models import DubinsAircraft
@@ -51,11 +56,17 @@ class SearchOptions(GuardOptions):
     horizon: int = option("N, steps in the horizon", ge=1, le=50, default=6)
     step_s: float = option("δT, time each bank is held, s", gt=0, default=2.0)
     predictor: PredictorName = option(
-        "none | road-midpoint | road-path (ours) | offroad-greedy (5.4.2)", default="none")
+        "none | road-midpoint | road-path (ours) | offroad-greedy (5.4.2) | a registered "
+        "predictor (mpctrack.problem.registry.register_predictor)", default="none")
     prediction: PredictionOptions = option("predictor settings", default_factory=PredictionOptions)
     cost: CostOptions = option("J_i^d weights (eq. 5.7)", default_factory=CostOptions)
     w_ov: float = option(
         "weight of the no-overlap term against partner plans (5.6; teams only)", ge=0, default=0.0)
+
+    def __post_init__(self) -> None:
+        if self.predictor not in known_predictors():
+            raise ConfigValueError("predictor", f"unknown predictor {self.predictor!r} (known: "
+                                                f"{', '.join(known_predictors())})")
 
 
 @dataclass(frozen=True)
@@ -272,6 +283,8 @@ def reach_heuristic(opts: CostOptions, scene: Scene, targets: np.ndarray, weight
         dist = np.linalg.norm(p - targets[None], axis=2)  # (B, N)
         lb = opts.w_e * (np.maximum(opts.r_min - dist - r, 0.0)
                          + np.maximum(dist - r - opts.r_max + opts.eps, 0.0))
+        if opts.w_track > 0:  # |d − d*| ≥ max(|dist − d*| − r, 0) over the disc
+            lb = lb + opts.w_track * np.maximum(np.abs(dist - opts.track_distance) - r, 0.0)
         if opts.w_o > 0 and len(scene.nfz_radii):
             dc = np.linalg.norm(pos[:, None] - scene.nfz_centers[None], axis=2)  # (B, k)
             pen = np.maximum(r_cr + scene.nfz_radii[None, None] - dc[:, None, :]

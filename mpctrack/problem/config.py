@@ -22,6 +22,7 @@ Every option field of the project is declared with :func:`option`, the one helpe
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import json
 import math
 import re
@@ -115,6 +116,8 @@ def convert(tp: Any, value: Any, file: str, path: str, meta: Mapping[str, Any] =
         raise TypeError(f"unsupported union {tp}")  # pragma: no cover - schema bug
     if tp is Any:
         return value
+    if isinstance(tp, type) and hasattr(tp, "__from_toml__"):
+        return tp.__from_toml__(value, file, path)  # a type that validates its own table
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise FormulationError(file, path, f"expected a number, got {_typename(value)}")
@@ -182,8 +185,10 @@ def build(cls: type[T], data: Any, file: str, prefix: str = "") -> T:
     for key in data:
         if key not in known:
             choices = ", ".join(sorted(known))
+            near = difflib.get_close_matches(str(key), list(known), n=1)
+            hint = f"did you mean {near[0]!r}? " if near else ""
             raise FormulationError(file, join(prefix, str(key)),
-                                   f"unknown key (known keys: {choices})")
+                                   f"unknown key ({hint}known keys: {choices})")
     kwargs: dict[str, Any] = {}
     for key, f in known.items():
         path = join(prefix, key)
@@ -232,6 +237,8 @@ def _type_text(tp: Any) -> str:
         return "table"
     if dataclasses.is_dataclass(tp):
         return "table"
+    if hasattr(tp, "__toml_type__"):
+        return tp.__toml_type__
     return {float: "float", int: "integer", bool: "boolean", str: "string"}.get(
         tp, getattr(tp, "__name__", str(tp)))
 

@@ -31,21 +31,22 @@ the evasive targets of :mod:`mpctrack.targets.evasive` do: the rational-player a
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import networkx as nx
 import numpy as np
 
 from mpctrack.costs.thesis import Scene, TargetCostOptions, target_stage_cost
 from mpctrack.dynamics.models import DubinsCar, RoadVehicle, arc_step
-from mpctrack.problem.config import option
+from mpctrack.problem import registry
+from mpctrack.problem.config import ConfigValueError, option
 from mpctrack.world.geometry import point_segment_distance
 
 if TYPE_CHECKING:
     from mpctrack.interfaces import Context, Observation
 
 PREDICTORS = ("none", "road-midpoint", "road-path", "offroad-greedy")
-PredictorName = Literal["none", "road-midpoint", "road-path", "offroad-greedy"]
+PredictorName = str  # one of known_predictors(): PREDICTORS or a registered one
 
 
 
@@ -332,9 +333,7 @@ class OffroadGreedy:
 
 
 def make_predictor(name: str, ctx: Context, opts: PredictionOptions) -> Predictor:
-    """The predictor ``name`` (one of :data:`PREDICTORS`) for the world of ``ctx``."""
-    from mpctrack.problem.config import ConfigValueError
-
+    """The predictor ``name`` (one of :func:`known_predictors`) for the world of ``ctx``."""
     if name == "none":
         return LastSeen(opts.dead_reckon, ctx.world.bounds, opts.dead_reckon_s)
     if name in ("road-midpoint", "road-path"):
@@ -349,10 +348,19 @@ def make_predictor(name: str, ctx: Context, opts: PredictionOptions) -> Predicto
         cfg = ctx.formulation.target
         model = DubinsCar(cfg.speed_min, cfg.v_max, cfg.turn_rate_max)
         return OffroadGreedy(Scene.from_world(ctx.world), model, opts)
+    entries = registry.predictors()
+    if name in entries:
+        return entries[name].factory(ctx, opts)
     raise ConfigValueError("predictor", f"unknown predictor {name!r} (known: "
-                                        f"{', '.join(PREDICTORS)})")
+                                        f"{', '.join(known_predictors())})")
 
 
-__all__ = ["PREDICTORS", "LastSeen", "OffroadGreedy", "PredictionOptions", "Predictor",
-           "RoadMidpoint", "RoadModel", "RoadPath", "make_predictor", "road_points",
+def known_predictors() -> tuple[str, ...]:
+    """The built-in predictors and those registered with
+    :func:`mpctrack.problem.registry.register_predictor`."""
+    return (*PREDICTORS, *registry.predictors())
+
+
+__all__ = ["PREDICTORS", "known_predictors", "LastSeen", "OffroadGreedy", "PredictionOptions",
+           "Predictor", "RoadMidpoint", "RoadModel", "RoadPath", "make_predictor", "road_points",
            "stealthy_choice", "target_greedy"]
