@@ -12,7 +12,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import mpctrack
-import mpctrack.planners.board as board_mod
 from mpctrack.dynamics.camera import Camera
 from mpctrack.games.payoffs import (
     EvaderWeights,
@@ -114,11 +113,12 @@ def test_bimatrix_equilibrium_is_a_nash_point(m, seed):
 # ------------------------------------------------------------- the planner, known answer
 
 
-def test_mixed_planner_answers_a_board_with_one_free_evader_cell(monkeypatch):
+def test_mixed_planner_answers_a_board_with_one_free_evader_cell():
     """Known answer: every evader cell but one is a ground obstacle (e_ground dominates
     every other term, the weight rule), so the evader's only equilibrium strategy is that
     cell, and the pursuer's equilibrium mix is supported on its best responses to it.
-    The LP on the pursuer's payoff alone ignores the ground and fails this."""
+    The LP on the pursuer's payoff alone ignores the ground and fails this (the planner
+    of commit 1365c13 picks cell 45; the best response is 99)."""
     planner, opts, game = _game()
     m = game.board.m
     free = m - 1  # top-right corner, away from the evader's last seen cell
@@ -127,16 +127,12 @@ def test_mixed_planner_answers_a_board_with_one_free_evader_cell(monkeypatch):
     game = dataclasses.replace(game, ground=ground)
     A = pursuer_matrix(game, opts)
     best = np.flatnonzero(A[:, free] >= A[:, free].max() - 1e-9)
-    seen = []
-    real_sample = board_mod.sample_mixed
-    monkeypatch.setattr(board_mod, "sample_mixed",
-                        lambda x, rng: seen.append(np.asarray(x)) or real_sample(x, rng))
-    for _ in range(5):
+    for _ in range(10):
         i, info = planner._choose(game, np.array([0.0, 0.0, 0.0, 0.0]), 0, game.board.middle)
         assert i in best
-    x = seen[-1]
-    assert x[best].sum() > 1 - 1e-6
-    assert info["cost"] == pytest.approx(A[best[0], free])
+        assert info["cost"] == pytest.approx(A[best[0], free])
+    x, y, _, _ = board_equilibrium(game, A, opts, opts, planner.zero_sum, opts.mixed_solver)
+    assert x[best].sum() > 1 - 1e-6 and y[free] > 1 - 1e-6
 
 
 def test_mixed_planner_plays_a_nash_equilibrium_of_the_real_board():

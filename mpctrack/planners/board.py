@@ -59,13 +59,11 @@ import numpy as np
 
 from mpctrack.games import (
     GameSolverError,
-    argmax,
     cooperative_nash,
     hierarchical_utility_max,
     local_minimax,
     minimax_one_ply,
     pareto_joint,
-    sample_mixed,
     tabu_search,
     utility_max,
 )
@@ -89,7 +87,9 @@ from mpctrack.games.payoffs import (
     pursuer_matrix,
     team_matrix,
     zero_sum_factor,
+    zero_sum_matrix,
 )
+from mpctrack.games.solvers.strategic import least_regret_profile, play_equilibrium
 from mpctrack.interfaces import Context, Decision, Observation
 from mpctrack.planners.reactive.guidance import l1_bank_to_point
 from mpctrack.planners.safety import GuardOptions, guarded, make_guard
@@ -269,29 +269,10 @@ class BoardModel:
         return nfz_map(board, self.world) == 0
 
 
-def least_regret_profile(A: np.ndarray, B: np.ndarray) -> tuple[int, int]:
-    """The pure profile minimising the larger of the two players' gains from a unilateral
-    deviation, max(max_i' A[i', j] − A[i, j], max_j' B[i, j'] − B[i, j]): an
-    ε-equilibrium with the least ε (ε = 0 exactly at the pure Nash equilibria of
-    eq. 6.17–6.18). Lowest row-major index on ties."""
-    regret = np.maximum(A.max(axis=0, keepdims=True) - A, B.max(axis=1, keepdims=True) - B)
-    i, j = np.unravel_index(int(np.argmin(regret)), regret.shape)
-    return int(i), int(j)
-
-
 def _orbit_radius(ctx: Context, opts: BoardOptions, uav: int) -> float:
     if opts.orbit_radius is not None:
         return opts.orbit_radius
     return 1.25 * ctx.aircraft[uav].rho_min
-
-
-def _play_mixed(x: np.ndarray, y: np.ndarray, A: np.ndarray, opts: BoardOptions,
-                rng: np.random.Generator) -> int:
-    """The pursuer's strategy from an equilibrium: a sample of its mix, or its best
-    response to the evader's mix (``mixed_play``)."""
-    if opts.mixed_play == "best-response":
-        return int(argmax(A @ y))
-    return sample_mixed(x, rng)
 
 
 def _safe_goal(game: BoardGame, goal: int) -> tuple[int, int]:
@@ -330,7 +311,7 @@ class BoardPlanner:
                 x, y, value, method = board_equilibrium(game, A, o, o, self.zero_sum,
                                                         o.mixed_solver)
                 info.update(status="mixed" + "-bimatrix" * (method != "zero-sum"), cost=value)
-                return _play_mixed(x, y, A, o, self.rng), info
+                return play_equilibrium(x, y, A, o.mixed_play, self.rng), info
             except GameSolverError:
                 info.update(status="mixed-failed", solver_failures=1, fallbacks=1)
                 rule = "utility"
@@ -341,7 +322,10 @@ class BoardPlanner:
             return i, info
         if rule == "local-minimax":
             passable = self.model.passable(game.board)
-            res = local_minimax(lambda p, e: A[p, e], i_now, j_now,
+            # the evader minimises Z = A − v(j)/c, not A: it keeps out of buildings
+            Z = A if self.zero_sum is None else zero_sum_matrix(A, game, self.opts,
+                                                                self.zero_sum)
+            res = local_minimax(lambda p, e: Z[p, e], i_now, j_now,
                                 lambda c: game.board.neighbours(c, passable), self.opts.depth)
             info.update(status="local-minimax", cost=res.values[0], iterations=res.iterations)
             return int(res.pure[0]), info
@@ -435,7 +419,7 @@ class TeamBoardPlanner:
             try:
                 x, y, value, method = board_equilibrium(game, T, o, o, self.zero_sum,
                                                         o.mixed_solver, team=True)
-                k = _play_mixed(x, y, T, o, self.rng)
+                k = play_equilibrium(x, y, T, o.mixed_play, self.rng)
                 status = "team-mixed" if method == "zero-sum" else "team-mixed-bimatrix"
                 return (k // m, k % m), {"status": status, "cost": value}
             except GameSolverError:

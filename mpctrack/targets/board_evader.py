@@ -15,6 +15,9 @@ loop of Fig. 6.1 on its own board, centred on itself, every ``replan_s`` seconds
    that the car stays inside the free cells — and stop in the chosen cell.
 
 The evader knows where the pursuers are (complete information, as in the thesis's game).
+With ``commit`` it keeps its goal while it is hidden and on its way (a variant: re-planning
+every second against the pursuer's current position, the evader keeps a goal about 1.3 s
+and rarely reaches a hideout before the next decision moves it).
 """
 
 from __future__ import annotations
@@ -25,7 +28,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpctrack.dynamics.xp import wrap_angle
-from mpctrack.games.board import Board, astar, footprint_clearance, nearest_passable, shadow_map
+from mpctrack.games.board import (
+    Board,
+    astar,
+    footprint_clearance,
+    nearest_passable,
+    shadow_map,
+    visibility,
+)
 from mpctrack.games.payoffs import EvaderWeights, build_game, evader_utility
 from mpctrack.games.stealth import StealthMap, shadow_length
 from mpctrack.interfaces import Context
@@ -55,6 +65,10 @@ class BoardEvaderOptions(EvaderWeights):
         ge=0, default=0.0)
     turn_in_place_deg: float = option(
         "stop and turn when the heading error exceeds this, degrees", gt=0, le=180, default=30.0)
+    commit: bool = option(
+        "keep the chosen cell until reached or seen by a pursuer (line of sight, and the "
+        "capture zone with camera_shadow); default: re-plan every replan_s (choice)",
+        default=False)
 
     def __post_init__(self) -> None:
         EvaderWeights.__post_init__(self)
@@ -126,10 +140,27 @@ class BoardEvader(CarTarget):
         self._route = (-2, None)
         self.decisions += 1
 
+    def _committed(self, uav_states: np.ndarray) -> bool:
+        """``commit``: on the way to its goal (not there yet) and hidden from every
+        pursuer, the evader keeps its goal."""
+        if not self.opts.commit or self.board is None:
+            return False
+        if self.board.cell_of(self.state[:2]) == self.goal:
+            return False
+        obs = np.concatenate([uav_states[:, :4], self.altitudes[:, None]], axis=1)
+        here = self.state[None, :2]
+        for n in range(len(obs)):
+            cam = None if self.cameras is None else self.cameras[n]
+            if visibility(self.world, obs[n:n + 1], here, cam)[0, 0]:
+                return False
+        return True
+
     def act(self, t: float, uav_states: np.ndarray) -> None:
         if t >= self.next_play - 1e-9:
             self.next_play = t + self.opts.replan_s
-            self._play(np.asarray(uav_states, dtype=float))
+            states = np.asarray(uav_states, dtype=float)
+            if not self._committed(states):
+                self._play(states)
         p = self.state[:2]
         board = self.board
         cell = board.cell_of(p)

@@ -26,11 +26,12 @@ import warnings
 
 import numpy as np
 
+from mpctrack.games.solvers._checks import argmax
 from mpctrack.games.solvers.result import GameSolverError
-from mpctrack.games.solvers.zero_sum import double_oracle, solve_zero_sum
+from mpctrack.games.solvers.zero_sum import double_oracle, sample_mixed, solve_zero_sum
 
-__all__ = ["additive_residual", "bimatrix_equilibrium", "mixed_equilibrium",
-           "zero_sum_equivalent"]
+__all__ = ["additive_residual", "bimatrix_equilibrium", "least_regret_profile",
+           "mixed_equilibrium", "play_equilibrium", "zero_sum_equivalent"]
 
 Equilibrium = tuple[np.ndarray, np.ndarray, float, str]
 
@@ -129,3 +130,23 @@ def mixed_equilibrium(A: np.ndarray, B: np.ndarray | None, solver: str = "double
         return x, y, float(x @ A @ y), "zero-sum"
     x, y = bimatrix_equilibrium(A, B)
     return x, y, float(x @ A @ y), "bimatrix"
+
+
+def least_regret_profile(A: np.ndarray, B: np.ndarray) -> tuple[int, int]:
+    """The pure profile minimising the larger of the two players' gains from a unilateral
+    deviation, max(max_i' A[i', j] − A[i, j], max_j' B[i, j'] − B[i, j]): an
+    ε-equilibrium with the least ε (ε = 0 exactly at the pure Nash equilibria of
+    eq. 6.17–6.18). Lowest row-major index on ties."""
+    regret = np.maximum(A.max(axis=0, keepdims=True) - A, B.max(axis=1, keepdims=True) - B)
+    i, j = np.unravel_index(int(np.argmin(regret)), regret.shape)
+    return int(i), int(j)
+
+
+def play_equilibrium(x: np.ndarray, y: np.ndarray, A: np.ndarray, mode: str,
+                     rng: np.random.Generator) -> int:
+    """The row player's strategy from an equilibrium ``(x, y)``: a sample of ``x``
+    (``mode="sample"``) or its best response to ``y`` in ``A`` (``"best-response"``,
+    lowest index on ties)."""
+    if mode == "best-response":
+        return int(argmax(A @ y))
+    return sample_mixed(x, rng)
