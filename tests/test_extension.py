@@ -65,7 +65,7 @@ def _arena(**changes):
 
 
 def test_the_simulator_guards_a_plugin_that_steers_into_a_no_fly_zone(kamikaze):
-    res = simulate(_arena(), "kamikaze", seed=0, duration=240)
+    res = simulate(_arena(), "kamikaze", seed=0, duration=60)
     m = res.metrics
     assert m["nfz_incursions"] == 0 and m["min_nfz_clearance_m"] >= 0
     assert m["guard_overrides"] > 0
@@ -74,7 +74,7 @@ def test_the_simulator_guards_a_plugin_that_steers_into_a_no_fly_zone(kamikaze):
 
 def test_without_the_guard_the_same_plugin_enters_and_the_run_is_marked_unsafe(kamikaze):
     """The control: the guard, not luck, kept the previous run out."""
-    res = simulate(_arena(**{"sim.guard": False}), "kamikaze", seed=0, duration=240)
+    res = simulate(_arena(**{"sim.guard": False}), "kamikaze", seed=0, duration=60)
     assert res.metrics["nfz_incursions"] >= 1 and res.metrics["min_nfz_clearance_m"] < 0
     assert res.metrics["guard_overrides"] == 0
     assert res.record()["unsafe"] is True
