@@ -2,8 +2,8 @@
 
 Run from the repository root::
 
-    PYTHONPATH=. python benchmarks/bench_nmpc.py [--part a,b,c] [--horizons 10,20,40]
-        [--duration-a 60] [--duration-b 600] [--seeds 1] [--quick]
+    PYTHONPATH=. python benchmarks/bench_nmpc.py [--part a,b,c,d,j] [--horizons 10,20,40]
+        [--duration-a 60] [--duration-b 600] [--seeds 1] [--quick] [--json FILE]
 
 (a) Per-step solve time (median, p95) of every solver option of ``nmpc`` and of
     ``ltv-mpc`` at N = 10, 20, 40 (δT as in the formulation), with greedy and A* on the
@@ -20,13 +20,11 @@ Run from the repository root::
     our NMPC sees along one closed loop; per-step time ratio and command agreement.
 (d) Open loop on common states: along A*'s closed loop on every table-5.x row, every
     planner (greedy, NMPC per solver, NMPC seeded by A*, LTV-MPC) plans from the same
-    observation; the mean J_p against A*'s and the share of decisions each does better or
-    worse — the optimisers compared on identical problems, free of the closed loop's
-    divergence.
+    observation; mean J_p against A*'s, share of decisions better or worse.
+(j) The issue-15 targets, to JSON (benchmarks/nmpc_targets.py); ``--quick`` runs (j) only.
 
-The NMPC/LTV variants are derived from each row's A* variant (horizon, δT, predictor,
-prediction, cost): NMPC optimises the very terms A* searches. Every number printed is
-measured in this run; none is hard-coded.
+NMPC/LTV variants derive from each row's A* variant (horizon, δT, predictor, prediction,
+cost). Every number printed is measured in this run; none is hard-coded.
 """
 
 from __future__ import annotations
@@ -35,6 +33,7 @@ import argparse
 import copy
 import dataclasses
 import statistics
+import sys
 import time
 from collections.abc import Callable
 from types import MappingProxyType
@@ -457,178 +456,6 @@ def part_d(duration: float, seed: int) -> None:
     print()
 
 
-# --------------------------------------------------------------------------- (j)
-JSON_SOLVERS = [("ipopt", dict(solver="ipopt")), ("fatrop", dict(solver="fatrop")),
-                ("sqp-qrqp", dict(solver="sqpmethod", qpsol="qrqp")),
-                ("rti-qrqp", dict(solver="rti", qpsol="qrqp")),
-                ("rti-hpipm", dict(solver="rti", qpsol="hpipm"))]
-
-
-def _stats(rows: list[dict[str, float]], key: str) -> dict[str, float]:
-    v = np.array([r[key] for r in rows if key in r], float)
-    if not len(v):
-        return {}
-    return {f"{key}_median": float(np.median(v)), f"{key}_p95": float(np.percentile(v, 95))}
-
-
-def part_j(fname: str, variant: str, duration: float, n: int, path: str | None) -> None:
-    """The issue-15 targets from one run, on common inputs: the observations of one closed
-    loop (NMPC ipopt flying, nodes only m = 1, the OCP do-mpc also poses); at each of them
-    every solver, compiled and interpreted, plans (each keeping its own warm start), greedy
-    (D = 41) decides, and do-mpc solves the same OCP. Per phase: prepare (prediction, slots,
-    guesses), solve (the CasADi call), function evaluations and QP inside it, and the rest
-    of the decision (rollout, exact J_p, guard)."""
-    import json
-
-    from mpctrack.sim.loop import _streams, make_planners
-
-    print(f"## (j) issue-15 targets on common inputs ({fname}, `{variant}`, N = {n}, "
-          f"{duration:g} s)\n")
-    form = load_formulation(find_formulation(fname))
-    base = with_horizon(derive(form, variant, "nmpc", solver="ipopt", nfz_substeps=1,
-                               compile=False), n)
-    observations: list[Any] = []
-
-    def recorder(ctx: Any, opts: NMPCOptions) -> Any:
-        pl = NMPC(ctx, opts)
-        inner = pl.decide
-
-        def decide(obs: Any) -> Decision:
-            observations.append(obs)
-            return inner(obs)
-
-        pl.decide = decide
-        return pl
-
-    registry.register_planner("bench-record", NMPCOptions)(recorder)
-    simulate(form, PlannerSpec("rec", "bench-record", base.options), seed=0, duration=duration)
-
-    def build(spec: PlannerSpec) -> tuple[Any, float]:
-        t0 = time.perf_counter()
-        pl = make_planners(form, spec, _streams(0, 1))[0][0]
-        return pl, time.perf_counter() - t0
-
-    out: dict[str, Any] = {"formulation": fname, "variant": variant, "N": n,
-                           "steps": len(observations), "solvers": {}}
-    planners: list[tuple[str, str, Any]] = []
-    for label, o in JSON_SOLVERS:
-        for mode in ("compiled", "interpreted"):
-            spec = with_horizon(derive(form, variant, "nmpc", nfz_substeps=1,
-                                       compile=mode == "compiled", **o), n)
-            pl, build_s = build(PlannerSpec(label, "nmpc", spec.options))
-            if mode == "compiled" and not pl.compiled:
-                print(f"  {label}: no compiler, compiled row skipped")
-                continue
-            out["solvers"].setdefault(label, {})[mode] = {"build_s": build_s}
-            planners.append((label, mode, pl))
-            print(f"  built {label} {mode} in {build_s:.1f} s", flush=True)
-    greedy_spec = form.planners[variant.replace("astar", "greedy")]
-    greedy_spec = PlannerSpec("greedy", greedy_spec.kind, dataclasses.replace(
-        greedy_spec.options, horizon=n, bank_values=41))
-    greedy, _ = build(greedy_spec)
-    ref, _ = build(base)  # prepares do-mpc's inputs (its own warm start kept apart)
-    mpc, dstate = _do_mpc_controller(ref, __import__("casadi"), __import__(
-        "mpctrack.dynamics.xp", fromlist=["CASADI"]).CASADI) if _has_dompc() else (None, {})
-    rows: dict[tuple[str, str], list[dict[str, float]]] = {k[:2]: [] for k in planners}
-    g_ms, do_rows = [], []
-    for i, obs in enumerate(observations):
-        t0 = time.perf_counter()
-        greedy.decide(obs)
-        g_ms.append(1e3 * (time.perf_counter() - t0))
-        for label, mode, pl in planners:
-            t0 = time.perf_counter()
-            p = pl.plan(obs)
-            dec = 1e3 * (time.perf_counter() - t0)
-            info = p.info
-            rows[(label, mode)].append(dict(
-                decide_ms=dec, solve_ms=info["solve_ms"], prepare_ms=info["prepare_ms"],
-                fun_ms=info.get("fun_ms", np.nan), qp_ms=info.get("qp_ms", np.nan),
-                rest_ms=dec - info["solve_ms"] - info["prepare_ms"], J_p=p.cost,
-                fail=info["solver_failures"]))
-        if mpc is not None:
-            dstate["step"] = step = ref.prepare(obs)
-            if i == 0:
-                mpc.x0 = step.state.copy()
-                mpc.set_initial_guess()
-            t0 = time.perf_counter()
-            mpc.make_step(step.state.copy())
-            t_do = 1e3 * (time.perf_counter() - t0)
-            seq = np.array([float(mpc.opt_x_num["_u", k, 0]) for k in range(ref.N)])
-            _, xs = ref.rollout(step.state, seq)
-            do_rows.append(dict(decide_ms=t_do, J_p=ref.exact_cost(xs, step.stage)))
-    skip = 1  # the first decision of each includes lazy set-up (do-mpc's, CasADi's)
-    table_rows = []
-    for (label, mode), rs in rows.items():
-        rs = rs[skip:]
-        d: dict[str, float] = {}
-        for key in ("decide_ms", "solve_ms", "prepare_ms", "fun_ms", "qp_ms", "rest_ms"):
-            d.update(_stats(rs, key))
-        d["mean_J_p"] = float(np.mean([r["J_p"] for r in rs]))
-        d["failures"] = int(sum(r["fail"] for r in rs))
-        out["solvers"][label][mode].update(d)
-        table_rows.append([label, mode, f"{d['decide_ms_median']:.2f}",
-                           f"{d['decide_ms_p95']:.2f}", f"{d['prepare_ms_median']:.2f}",
-                           f"{d['solve_ms_median']:.2f}", f"{d.get('fun_ms_median', 0):.2f}",
-                           f"{d.get('qp_ms_median', 0):.2f}", f"{d['rest_ms_median']:.2f}",
-                           f"{d['mean_J_p']:.4g}", d["failures"]])
-    g = np.array(g_ms[skip:])
-    out["greedy"] = {"decide_ms_median": float(np.median(g)),
-                     "decide_ms_p95": float(np.percentile(g, 95))}
-    table_rows.append(["greedy D=41", "", f"{np.median(g):.2f}", f"{np.percentile(g, 95):.2f}",
-                       "", "", "", "", "", "", ""])
-    print(table(["solver", "mode", "decide ms median", "decide ms p95", "prepare ms",
-                 "solve ms", "  fun-eval ms", "  QP ms", "rest ms", "mean J_p", "failures"],
-                table_rows))
-    speed = {label: m["interpreted"]["decide_ms_median"] / m["compiled"]["decide_ms_median"]
-             for label, m in out["solvers"].items() if "compiled" in m}
-    solve_speed = {label: m["interpreted"]["solve_ms_median"] / m["compiled"]["solve_ms_median"]
-                   for label, m in out["solvers"].items() if "compiled" in m}
-    out["speedup_compiled_by_solver"] = speed
-    out["speedup_compiled_solve_by_solver"] = solve_speed
-    out["speedup_compiled"] = max(speed.values()) if speed else None
-    rti = out["solvers"]["rti-qrqp"].get("compiled", out["solvers"]["rti-qrqp"]["interpreted"])
-    out["rti_decide_over_greedy"] = rti["decide_ms_median"] / out["greedy"]["decide_ms_median"]
-    if do_rows:
-        drs = do_rows[skip:]
-        do_med = float(np.median([r["decide_ms"] for r in drs]))
-        do_j = float(np.mean([r["J_p"] for r in drs]))
-        out["dompc"] = {"decide_ms_median": do_med,
-                        "decide_ms_p95": float(np.percentile([r["decide_ms"] for r in drs], 95)),
-                        "mean_J_p": do_j}
-        ok = [(m[mode]["decide_ms_median"], label, mode) for label, m in out["solvers"].items()
-              for mode in m if m[mode]["mean_J_p"] <= do_j * 1.01 + 1e-12]
-        if ok:
-            t, label, mode = min(ok)
-            out["speedup_vs_dompc"] = do_med / t
-            out["speedup_vs_dompc_solver"] = f"{label} ({mode})"
-        else:
-            out["speedup_vs_dompc"], out["speedup_vs_dompc_solver"] = None, "none within 1 %"
-        print(f"\ndo-mpc (ipopt, same OCP, same inputs): median {do_med:.2f} ms, mean J_p "
-              f"{do_j:.4g}")
-    else:
-        out["speedup_vs_dompc"] = None
-        print("\ndo-mpc is not importable: install the optional extra `peers`")
-    for key in ("speedup_vs_dompc", "speedup_vs_dompc_solver", "speedup_compiled",
-                "rti_decide_over_greedy"):
-        print(f"- {key}: {out.get(key)}")
-    print(f"- speedup_compiled_by_solver (decide): "
-          f"{ {k: round(v, 2) for k, v in speed.items()} }")
-    print(f"- speedup_compiled_solve_by_solver (solve call only): "
-          f"{ {k: round(v, 2) for k, v in solve_speed.items()} }\n")
-    if path:
-        with open(path, "w") as fh:
-            json.dump(out, fh, indent=1)
-        print(f"wrote {path}\n")
-
-
-def _has_dompc() -> bool:
-    try:
-        import do_mpc  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 # ------------------------------------------------------------------------- main
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -641,8 +468,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--duration-j", type=float, default=300.0)
     ap.add_argument("--json", default=None, help="write the issue-15 targets (part j) here")
-    ap.add_argument("--quick", action="store_true",
-                    help="part j only (unless --part is given), 120 s of inputs")
+    ap.add_argument("--quick", action="store_true", help="part j only unless --part; short")
     a = ap.parse_args()
     if a.quick and a.part == "a,b,c,d,j":
         a.part, a.duration_j = "j", 120.0
@@ -662,7 +488,10 @@ def main() -> None:
     if "d" in parts:
         part_d(a.duration_d, seed=0)
     if "j" in parts:
-        part_j("ch5-road-simple", "astar-pred", a.duration_j, 20, a.json)
+        import nmpc_targets  # benchmarks/ is on sys.path when this file runs as a script
+
+        nmpc_targets.part_j(sys.modules[__name__], "ch5-road-simple", "astar-pred",
+                            a.duration_j, 20, a.json)
     print(f"(benchmark wall time {time.perf_counter() - t0:.0f} s; timings on a shared "
           "machine are noisy: compare ratios from the same run)")
 

@@ -334,9 +334,10 @@ def test_compiled_plans_equal_interpreted_and_compile_once(tmp_path, monkeypatch
     form = _formulation(tmp_path)
     before = len(codegen.COMPILES)
     fast = _planner(form, horizon=4, solver="fatrop", compile=True)
-    assert fast.compiled and len(codegen.COMPILES) == before + 1
+    compiled = len(codegen.COMPILES)
+    assert fast.compiled and compiled == before + 2  # the NLP, the rollouts
     again = _planner(form, horizon=4, solver="fatrop", compile=True)
-    assert again.compiled and len(codegen.COMPILES) == before + 1  # from the cache
+    assert again.compiled and len(codegen.COMPILES) == compiled  # from the cache
     slow = _planner(form, horizon=4, solver="fatrop", compile=False)
     assert not slow.compiled
     state, target = np.array([-300.0, -50.0, 0.3, 0.0]), np.array([-100.0, -150.0])

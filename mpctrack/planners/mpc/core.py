@@ -50,6 +50,7 @@ import numpy as np
 from mpctrack.costs.thesis import Scene, depth_weights, overlap_cost, shadow_cost, uav_stage_cost
 from mpctrack.dynamics.xp import CASADI
 from mpctrack.interfaces import Decision, Observation
+from mpctrack.planners.mpc.codegen import compiled_functions
 from mpctrack.planners.safety import guarded, make_guard
 from mpctrack.planners.search import (
     Greedy,
@@ -214,6 +215,7 @@ class MPCProblem:
         self.stored: Stored | None = None
         self.nfz_only = dataclasses.replace(self.scene, occ_centers=np.zeros((0, 2)),
                                             occ_radii=np.zeros(0))
+        self._roll, self._sub = self._rollout_functions()
 
     # ------------------------------------------------------------ symbolic pieces
     def n_params(self) -> int:
@@ -263,27 +265,43 @@ class MPCProblem:
         return out
 
     # ------------------------------------------------------------ numeric pieces
-    def rollout(self, state: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Feasible banks (bounds, rate) and the states X_0 … X_N they fly (unwrapped ψ)."""
-        u = np.clip(np.asarray(u, float), -self.ac.bank_max, self.ac.bank_max)
-        xs = np.empty((self.N + 1, 4))
-        xs[0] = state
-        for k in range(self.N):
+    def _rollout_functions(self) -> tuple[casadi.Function, casadi.Function]:
+        """CasADi SX functions of :meth:`rollout` and :meth:`sub_states` (the shared model's
+        exact arc step, ``xp=CASADI``): one call per decision instead of N Python steps,
+        compiled with the NLP when ``compile`` is on (the Python around the solve)."""
+        N, m, h = self.N, self.m, self.dT / self.m
+        x0, U = casadi.SX.sym("x0", 4), casadi.SX.sym("U", N)
+        xs, us = [x0], []
+        for k in range(N):
+            u = casadi.fmin(casadi.fmax(U[k], -self.ac.bank_max), self.ac.bank_max)
             if self.rate is not None:
                 step = self.rate * self.dT
-                u[k] = np.clip(u[k], xs[k, 3] - step, xs[k, 3] + step)
-            xs[k + 1] = self.model.step(*xs[k], u[k], self.dT)
-        return u, xs
+                u = casadi.fmin(casadi.fmax(u, xs[k][3] - step), xs[k][3] + step)
+            us.append(u)
+            xs.append(casadi.vertcat(*self.model.step(*casadi.vertsplit(xs[k]), u, self.dT,
+                                                      CASADI)))
+        roll = casadi.Function("mpc_rollout", [x0, U], [casadi.vertcat(*us),
+                                                         casadi.horzcat(*xs).T])
+        sub = [x0]
+        for j in range(N * m):
+            bank = U[j // m] if j % m == 0 else sub[j][3]
+            sub.append(casadi.vertcat(*self.model.step(*casadi.vertsplit(sub[j]), bank, h,
+                                                       CASADI)))
+        subf = casadi.Function("mpc_substates", [x0, U], [casadi.horzcat(*sub).T])
+        if self.opts.compile:
+            lib = compiled_functions("mpc_rollout", [roll, subf])
+            if lib is not None:
+                return lib[0], lib[1]
+        return roll, subf
+
+    def rollout(self, state: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Feasible banks (bounds, rate) and the states X_0 … X_N they fly (unwrapped ψ)."""
+        uf, xs = self._roll(np.asarray(state, float), np.asarray(u, float))
+        return np.asarray(uf).ravel(), np.asarray(xs)
 
     def sub_states(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
         """States at the N·m+1 shooting nodes of feasible banks ``u`` (exact sub-arcs)."""
-        h = self.dT / self.m
-        out = np.empty((self.N * self.m + 1, 4))
-        out[0] = state
-        for j in range(self.N * self.m):
-            bank = u[j // self.m] if j % self.m == 0 else out[j, 3]
-            out[j + 1] = self.model.step(*out[j], bank, h)
-        return out
+        return np.asarray(self._sub(np.asarray(state, float), np.asarray(u, float)))
 
     def select(self, state: np.ndarray, targets: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, int]]:

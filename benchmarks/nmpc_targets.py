@@ -1,0 +1,218 @@
+"""Issue 15's targets, measured in one run on common inputs (part j of bench_nmpc.py).
+
+``python benchmarks/bench_nmpc.py --quick --json FILE`` runs it: along one closed loop
+(NMPC ipopt flying, N = 20, nodes only m = 1 — the OCP do-mpc also poses), at every
+decision each of our solvers, compiled and interpreted, plans from the same observation
+(each keeping its own warm start), greedy (D = 41) decides, and do-mpc solves the same
+OCP. Times are wall clock and, robust to other jobs on the machine, thread CPU time;
+per phase: prepare (prediction, slots, initial guesses), solve (the whole solver step:
+packing, the CasADi call, unpacking) with the function evaluations and the QP inside it,
+and the rest (rollout, exact J_p, guard). Every number is measured in the run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from mpctrack import find_formulation, load_formulation, simulate
+from mpctrack.dynamics.xp import CASADI
+from mpctrack.interfaces import Decision
+from mpctrack.planners.mpc.nmpc import NMPC, NMPCOptions
+from mpctrack.problem import registry
+from mpctrack.problem.schema import PlannerSpec
+from mpctrack.sim.loop import _streams, make_planners
+
+# --------------------------------------------------------------------------- (j)
+JSON_SOLVERS = [("ipopt", dict(solver="ipopt")), ("fatrop", dict(solver="fatrop")),
+                ("sqp-qrqp", dict(solver="sqpmethod", qpsol="qrqp")),
+                ("rti-qrqp", dict(solver="rti", qpsol="qrqp")),
+                ("rti-hpipm", dict(solver="rti", qpsol="hpipm"))]
+
+
+def _stats(rows: list[dict[str, float]], key: str) -> dict[str, float]:
+    v = np.array([r[key] for r in rows if key in r], float)
+    if not len(v):
+        return {}
+    return {f"{key}_median": float(np.median(v)), f"{key}_p95": float(np.percentile(v, 95))}
+
+
+def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
+           path: str | None) -> None:
+    """The issue-15 targets from one run, on common inputs: the observations of one closed
+    loop (NMPC ipopt flying, nodes only m = 1, the OCP do-mpc also poses); at each of them
+    every solver, compiled and interpreted, plans (each keeping its own warm start), greedy
+    (D = 41) decides, and do-mpc solves the same OCP. Per phase: prepare (prediction, slots,
+    guesses), solve (the CasADi call), function evaluations and QP inside it, and the rest
+    of the decision (rollout, exact J_p, guard)."""
+    derive, with_horizon, table = bench.derive, bench.with_horizon, bench.table
+    print(f"## (j) issue-15 targets on common inputs ({fname}, `{variant}`, N = {n}, "
+          f"{duration:g} s)\n")
+    form = load_formulation(find_formulation(fname))
+    base = with_horizon(derive(form, variant, "nmpc", solver="ipopt", nfz_substeps=1,
+                               compile=False), n)
+    observations: list[Any] = []
+
+    def recorder(ctx: Any, opts: NMPCOptions) -> Any:
+        pl = NMPC(ctx, opts)
+        inner = pl.decide
+
+        def decide(obs: Any) -> Decision:
+            observations.append(obs)
+            return inner(obs)
+
+        pl.decide = decide
+        return pl
+
+    registry.register_planner("bench-record", NMPCOptions)(recorder)
+    simulate(form, PlannerSpec("rec", "bench-record", base.options), seed=0, duration=duration)
+
+    def build(spec: PlannerSpec) -> tuple[Any, float]:
+        t0 = time.perf_counter()
+        pl = make_planners(form, spec, _streams(0, 1))[0][0]
+        return pl, time.perf_counter() - t0
+
+    out: dict[str, Any] = {"formulation": fname, "variant": variant, "N": n,
+                           "steps": len(observations), "solvers": {}}
+    planners: list[tuple[str, str, Any]] = []
+    for label, o in JSON_SOLVERS:
+        for mode in ("compiled", "interpreted"):
+            spec = with_horizon(derive(form, variant, "nmpc", nfz_substeps=1,
+                                       compile=mode == "compiled", **o), n)
+            pl, build_s = build(PlannerSpec(label, "nmpc", spec.options))
+            if mode == "compiled" and not pl.compiled:
+                print(f"  {label}: no compiler, compiled row skipped")
+                continue
+            out["solvers"].setdefault(label, {})[mode] = {"build_s": build_s}
+            planners.append((label, mode, pl))
+            print(f"  built {label} {mode} in {build_s:.1f} s", flush=True)
+    greedy_spec = form.planners[variant.replace("astar", "greedy")]
+    greedy_spec = PlannerSpec("greedy", greedy_spec.kind, dataclasses.replace(
+        greedy_spec.options, horizon=n, bank_values=41))
+    greedy, _ = build(greedy_spec)
+    ref, _ = build(base)  # prepares do-mpc's inputs (its own warm start kept apart)
+    mpc, dstate = (bench._do_mpc_controller(ref, __import__("casadi"), CASADI) if _has_dompc()
+                   else (None, {}))
+    rows: dict[tuple[str, str], list[dict[str, float]]] = {k[:2]: [] for k in planners}
+    g_ms, do_rows = [], []
+    for i, obs in enumerate(observations):
+        t0, c0 = time.perf_counter(), time.thread_time()
+        greedy.decide(obs)
+        g_ms.append((1e3 * (time.perf_counter() - t0), 1e3 * (time.thread_time() - c0)))
+        for label, mode, pl in planners:
+            t0, c0 = time.perf_counter(), time.thread_time()
+            p = pl.plan(obs)
+            dec, cpu = 1e3 * (time.perf_counter() - t0), 1e3 * (time.thread_time() - c0)
+            info = p.info
+            rows[(label, mode)].append(dict(
+                decide_ms=dec, decide_cpu_ms=cpu, solve_ms=info["solve_ms"],
+                prepare_ms=info["prepare_ms"],
+                fun_ms=info.get("fun_ms", np.nan), qp_ms=info.get("qp_ms", np.nan),
+                rest_ms=dec - info["solve_ms"] - info["prepare_ms"], J_p=p.cost,
+                fail=info["solver_failures"]))
+        if mpc is not None:
+            dstate["step"] = step = ref.prepare(obs)
+            if i == 0:
+                mpc.x0 = step.state.copy()
+                mpc.set_initial_guess()
+            t0, c0 = time.perf_counter(), time.thread_time()
+            mpc.make_step(step.state.copy())
+            t_do = 1e3 * (time.perf_counter() - t0)
+            c_do = 1e3 * (time.thread_time() - c0)
+            seq = np.array([float(mpc.opt_x_num["_u", k, 0]) for k in range(ref.N)])
+            _, xs = ref.rollout(step.state, seq)
+            do_rows.append(dict(decide_ms=t_do, decide_cpu_ms=c_do,
+                                J_p=ref.exact_cost(xs, step.stage)))
+    skip = 1  # the first decision of each includes lazy set-up (do-mpc's, CasADi's)
+    table_rows = []
+    for (label, mode), rs in rows.items():
+        rs = rs[skip:]
+        d: dict[str, float] = {}
+        for key in ("decide_ms", "decide_cpu_ms", "solve_ms", "prepare_ms", "fun_ms", "qp_ms",
+                    "rest_ms"):
+            d.update(_stats(rs, key))
+        d["mean_J_p"] = float(np.mean([r["J_p"] for r in rs]))
+        d["failures"] = int(sum(r["fail"] for r in rs))
+        out["solvers"][label][mode].update(d)
+        table_rows.append([label, mode, f"{d['decide_ms_median']:.2f}",
+                           f"{d['decide_ms_p95']:.2f}", f"{d['decide_cpu_ms_median']:.2f}",
+                           f"{d['prepare_ms_median']:.2f}",
+                           f"{d['solve_ms_median']:.2f}", f"{d.get('fun_ms_median', 0):.2f}",
+                           f"{d.get('qp_ms_median', 0):.2f}", f"{d['rest_ms_median']:.2f}",
+                           f"{d['mean_J_p']:.4g}", d["failures"]])
+    g = np.array(g_ms[skip:])
+    out["greedy"] = {"decide_ms_median": float(np.median(g[:, 0])),
+                     "decide_ms_p95": float(np.percentile(g[:, 0], 95)),
+                     "decide_cpu_ms_median": float(np.median(g[:, 1]))}
+    table_rows.append(["greedy D=41", "", f"{np.median(g[:, 0]):.2f}",
+                       f"{np.percentile(g[:, 0], 95):.2f}", f"{np.median(g[:, 1]):.2f}",
+                       "", "", "", "", "", "", ""])
+    print(table(["solver", "mode", "decide ms median", "decide ms p95", "decide CPU ms",
+                 "prepare ms",
+                 "solve ms", "  fun-eval ms", "  QP ms", "rest ms", "mean J_p", "failures"],
+                table_rows))
+    speed = {label: m["interpreted"]["decide_ms_median"] / m["compiled"]["decide_ms_median"]
+             for label, m in out["solvers"].items() if "compiled" in m}
+    solve_speed = {label: m["interpreted"]["solve_ms_median"] / m["compiled"]["solve_ms_median"]
+                   for label, m in out["solvers"].items() if "compiled" in m}
+    out["speedup_compiled_by_solver"] = speed
+    out["speedup_compiled_solve_by_solver"] = solve_speed
+    out["speedup_compiled"] = max(speed.values()) if speed else None
+    rti = out["solvers"]["rti-qrqp"].get("compiled", out["solvers"]["rti-qrqp"]["interpreted"])
+    out["rti_decide_over_greedy"] = rti["decide_ms_median"] / out["greedy"]["decide_ms_median"]
+    out["rti_decide_over_greedy_cpu"] = (rti["decide_cpu_ms_median"]
+                                         / out["greedy"]["decide_cpu_ms_median"])
+    cpu = {label: m["interpreted"]["decide_cpu_ms_median"] / m["compiled"]["decide_cpu_ms_median"]
+           for label, m in out["solvers"].items() if "compiled" in m}
+    out["speedup_compiled_cpu_by_solver"] = cpu
+    if do_rows:
+        drs = do_rows[skip:]
+        do_med = float(np.median([r["decide_ms"] for r in drs]))
+        do_j = float(np.mean([r["J_p"] for r in drs]))
+        do_cpu = float(np.median([r["decide_cpu_ms"] for r in drs]))
+        out["dompc"] = {"decide_ms_median": do_med, "decide_cpu_ms_median": do_cpu,
+                        "decide_ms_p95": float(np.percentile([r["decide_ms"] for r in drs], 95)),
+                        "mean_J_p": do_j}
+        ok = [(m[mode]["decide_ms_median"], label, mode) for label, m in out["solvers"].items()
+              for mode in m if m[mode]["mean_J_p"] <= do_j * 1.01 + 1e-12]
+        if ok:
+            t, label, mode = min(ok)
+            out["speedup_vs_dompc"] = do_med / t
+            out["speedup_vs_dompc_solver"] = f"{label} ({mode})"
+            out["speedup_vs_dompc_cpu"] = do_cpu / min(
+                out["solvers"][lab][mo]["decide_cpu_ms_median"] for _, lab, mo in ok)
+        else:
+            out["speedup_vs_dompc"], out["speedup_vs_dompc_solver"] = None, "none within 1 %"
+        print(f"\ndo-mpc (ipopt, same OCP, same inputs): median {do_med:.2f} ms, mean J_p "
+              f"{do_j:.4g}")
+    else:
+        out["speedup_vs_dompc"] = None
+        print("\ndo-mpc is not importable: install the optional extra `peers`")
+    for key in ("speedup_vs_dompc", "speedup_vs_dompc_cpu", "speedup_vs_dompc_solver",
+                "speedup_compiled", "rti_decide_over_greedy", "rti_decide_over_greedy_cpu"):
+        print(f"- {key}: {out.get(key)}")
+    print(f"- speedup_compiled_by_solver (decide): "
+          f"{ {k: round(v, 2) for k, v in speed.items()} }")
+    print(f"- speedup_compiled_cpu_by_solver (decide CPU): "
+          f"{ {k: round(v, 2) for k, v in cpu.items()} }")
+    print(f"- speedup_compiled_solve_by_solver (solve call only): "
+          f"{ {k: round(v, 2) for k, v in solve_speed.items()} }\n")
+    if path:
+        with open(path, "w") as fh:
+            json.dump(out, fh, indent=1)
+        print(f"wrote {path}\n")
+
+
+def _has_dompc() -> bool:
+    try:
+        import do_mpc  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
