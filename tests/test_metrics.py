@@ -37,3 +37,30 @@ def test_team_visibility_is_or_and_no_nfz():
 def test_rising_edges_counts_per_uav():
     f = np.array([[1, 0], [1, 1], [0, 1], [1, 0]], bool)
     assert rising_edges(f) == 3  # UAV0: starts True, re-enters at 3; UAV1: enters at 1
+
+
+def test_thesis_flags_count_every_close_pass_of_any_obstacle():
+    """5.5.1: a flag "for every time the UAV comes too close to an obstacle"."""
+    vis = np.array([1, 0, 0, 1, 1, 1, 1, 1, 1, 1], bool)
+    nfz = np.array([50, 15, 30, 30, 30, 30, 30, 30, 30, 30], float)[:, None]  # one NFZ pass
+    occ = np.array([40, 40, 10, 5, 40, 12, 40, 40, 19, 19], float)[:, None]  # three passes
+    m = compute_metrics(vis, nfz, np.ones(3), dt=1.0, flag_margin=20.0, wall_s=1.0,
+                        obstacle_clearance=occ)
+    assert m["flags"] == 1 and m["thesis_flags"] == 4
+    assert m["lost_pct"] == pytest.approx(20.0)
+    assert m["score"] == pytest.approx(21.0)
+    assert m["score_thesis_flags"] == pytest.approx(24.0)
+
+
+def test_team_metrics_split_what_the_partner_adds():
+    from mpctrack.sim.metrics import team_metrics
+
+    vis = np.array([[1, 0], [0, 1], [0, 0], [0, 1]], bool)
+    uav = np.array([[[0, 0], [50, 0]], [[0, 0], [5, 0]], [[0, 0], [3, 0]], [[9, 0], [50, 0]]],
+                   float)
+    tgt = np.array([[10, 0], [10, 0], [10, 0], [10, 0]], float)
+    m = team_metrics(vis, uav, tgt, dt=0.5)
+    assert m["leader_lost_s"] == pytest.approx(1.5)
+    assert m["partner_only_s"] == pytest.approx(1.0)
+    assert m["partner_nearest_pct"] == pytest.approx(50.0)  # ticks 1 and 2 (5, 7 m vs 10)
+    assert team_metrics(vis[:, :1], uav[:, :1], tgt, 0.5) == {}

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from mpctrack.reproduce.stats import clip_interval, combine, paired_verdict
+from mpctrack.reproduce.stats import clip_interval, combine, paired_verdict, weakest
 
 
 def test_clear_win_holds_and_matches_the_closed_form() -> None:
@@ -96,3 +96,18 @@ def test_combine_and_clip() -> None:
     assert combine([hold, unclear, rev]) == "✘"
     assert clip_interval(0.98, 0.05, 0.0, 1.0) == pytest.approx((0.93, 1.0))
     assert clip_interval(0.02, 0.05, 0.0, None) == pytest.approx((0.0, 0.07))
+
+
+def test_weakest_names_the_deciding_comparison() -> None:
+    hold = paired_verdict([2.0, 3.0, 2.5], [1.0, 1.1, 0.9], "higher")
+    rev = paired_verdict([1.0, 1.1, 0.9], [2.0, 3.0, 2.5], "higher")
+    unclear = paired_verdict([1.0, 2.0, 0.0], [1.1, 1.0, 0.5], "higher")
+    for group in ([hold], [hold, unclear], [hold, unclear, rev], [unclear, rev]):
+        assert weakest(group).symbol == combine(group)
+    assert weakest([hold, rev]) is rev
+
+
+def test_one_pair_is_exact_only_for_deterministic_runs() -> None:
+    assert paired_verdict([0.9], [0.8], "higher").symbol == "≈"
+    v = paired_verdict([0.9], [0.8], "higher", deterministic=True)
+    assert v.symbol == "✔" and v.method.startswith("exact")

@@ -19,8 +19,11 @@ from mpctrack.experiments.results import group
 METRICS: dict[str, tuple[str, str, bool | None]] = {
     "visibility_ratio": ("τ_vis", "pct", False),
     "vis_loss_s": ("loss (s)", "1f", True),
-    "score": ("V_is score", "1f", True),
+    "score": ("V_is score (NFZ flags)", "1f", True),
+    "score_thesis_flags": ("V_is, thesis flags (every obstacle)", "1f", True),
+    "lost_pct": ("T_lost %", "1f", True),
     "flags": ("flags", "1f", True),
+    "thesis_flags": ("flags, every obstacle", "1f", True),
     "nfz_incursions": ("NFZ incursions", "1f", True),
     "min_nfz_clearance_m": ("min NFZ clearance (m)", "1f", None),
     "decision_ms_median": ("decide ms (median)", "2f", True),

@@ -24,10 +24,11 @@ from typing import Any
 
 import numpy as np
 
-from mpctrack.reproduce.spec import Cell, TableSpec, register_table
+from mpctrack.reproduce.spec import Cell, Samples, TableSpec, register_table
+from mpctrack.reproduce.stats import Verdict, weakest
 
 Means = Mapping[tuple[str, str], Mapping[str, float]]
-Check = Callable[[Means], tuple[str, bool]]
+Check = Callable[[Samples], tuple[str, Verdict]]
 VIS = "visibility_ratio"
 
 # ---------------------------------------------------------------------- Table 4.1
@@ -62,20 +63,35 @@ def _listing(ranked: list[tuple[str, float]]) -> str:
 
 
 def best_at(row: str, col: str) -> Check:
-    """Thesis finding: ``row`` has the highest visibility in ``col`` among its rows."""
-    def check(means: Means) -> tuple[str, bool]:
-        ranked = _ranked(means, col)
-        return (f"{row.split(' [')[0]} best at {col} ({_listing(ranked)})",
-                ranked[0][0] == row)
+    """Thesis finding: ``row`` has the highest visibility in ``col`` among its rows (paired
+    against each other row; the deciding comparison is printed)."""
+    def check(samples: Samples) -> tuple[str, Verdict]:
+        ranked = _ranked(samples, col)
+        vs = {o: samples.paired((row, col), (o, col), VIS, "higher")
+              for o in THESIS_ROWS if o != row}
+        v = weakest(list(vs.values()))
+        other = next(o for o, w in vs.items() if w is v)
+        return (f"{row.split(' [')[0]} best at {col} ({_listing(ranked)}; deciding: vs "
+                f"{other.split(' [')[0]})", v)
     return check
 
 
 def worst_at(row: str, col: str) -> Check:
     """Thesis finding: ``row`` has the lowest visibility in ``col`` among its rows."""
-    def check(means: Means) -> tuple[str, bool]:
-        ranked = _ranked(means, col)
-        return f"{row} worst at {col} (last: {_listing(ranked[-2:])})", ranked[-1][0] == row
+    def check(samples: Samples) -> tuple[str, Verdict]:
+        ranked = _ranked(samples, col)
+        vs = {o: samples.paired((o, col), (row, col), VIS, "higher")
+              for o in THESIS_ROWS if o != row}
+        v = weakest(list(vs.values()))
+        other = next(o for o, w in vs.items() if w is v)
+        return (f"{row} worst at {col} (last: {_listing(ranked[-2:])}; deciding: vs "
+                f"{other.split(' [')[0]})", v)
     return check
+
+
+# the static-circle cell sits on the FOV edge: its conditioning band (issue 16, item 2)
+FOV_BAND = (("Circle, half-FOV 89.8° (−0.2°): band of the static cell", "ch4-static-fov-minus"),
+            ("Circle, half-FOV 90.2° (+0.2°): band of the static cell", "ch4-static-fov-plus"))
 
 
 def _cells_41() -> dict[tuple[str, str], Cell]:
@@ -83,10 +99,17 @@ def _cells_41() -> dict[tuple[str, str], Cell]:
     for row, variant, thesis in METHODS:
         for k, (col, form) in enumerate(SPEEDS):
             cells[(row, col)] = Cell(form, variant, {VIS: thesis[k]} if thesis else {})
+    for row, form in FOV_BAND:
+        cells[(row, SPEEDS[0][0])] = Cell(form, "circle")
     return cells
 
 
-def figures_41(out: Any, quick: bool) -> list[Path]:
+def _caption(what: str, duration: float | None, form: str = "the formulation's") -> str:
+    length = f"{duration:g} s" if duration is not None else f"{form} own duration (600 s)"
+    return f"{what}: one re-simulated run, seed 0, {length}."
+
+
+def figures_41(out: Any, quick: bool) -> list[tuple[Path, str]]:
     """Fig. 4.9, 4.10 and 4.11 from seed-0 runs of the table's variants."""
     from mpctrack.experiments import plots
     from mpctrack.problem.load import find_formulation
@@ -97,15 +120,18 @@ def figures_41(out: Any, quick: bool) -> list[Path]:
     duration = 300.0 if quick else None
     forms = {f: load_formulation(find_formulation(f)) for _, f in SPEEDS}
     runs = [simulate(forms[f], "spiral", duration=duration) for _, f in SPEEDS]
-    paths = [spiral_speeds_figure(runs, [c for c, _ in SPEEDS],
-                                  out / "table-4.1-fig4.9-spiral.png")]
-    paths.append(plots.visibility_timeline(runs[0], out / "table-4.1-fig4.10-spiral.png"))
+    paths = [(spiral_speeds_figure(runs, [c for c, _ in SPEEDS],
+                                   out / "table-4.1-fig4.9-spiral.png"),
+              _caption("Fig. 4.9, the spiral at the three speeds", duration))]
+    paths.append((plots.visibility_timeline(runs[0], out / "table-4.1-fig4.10-spiral.png"),
+                  _caption("Fig. 4.10, the spiral around the static target", duration)))
     fig, axes = plots.plt.subplots(2, 3, figsize=(15, 10))
     for ax, (row, variant, _) in zip(axes.flat, METHODS[:6], strict=True):
         res = simulate(forms["ch4-static"], variant, duration=duration)
         plots.trajectory(res, ax=ax, title=f"{row}\nτ_vis {res.metrics[VIS]:.1%}")
     fig.suptitle("Static target, front-180° camera (thesis Fig. 4.11)", fontsize=11)
-    paths.append(plots.save(fig, out / "table-4.1-fig4.11-static.png"))
+    paths.append((plots.save(fig, out / "table-4.1-fig4.11-static.png"),
+                  _caption("Fig. 4.11, the baselines around the static target", duration)))
     return paths
 
 
@@ -146,9 +172,10 @@ register_table(TableSpec(
     title="Visibility ratio with poor sideways visibility, three target speeds",
     thesis_ref="4.4.1, Table 4.1",
     metrics=(VIS,),
-    rows=tuple(row for row, _, _ in METHODS),
+    rows=tuple(row for row, _, _ in METHODS) + tuple(row for row, _ in FOV_BAND),
     columns=tuple(col for col, _ in SPEEDS),
     cells=_cells_41(),
+    deterministic=True,
     checks=(best_at(SPIRAL, SPEEDS[0][0]), best_at(SPIRAL, SPEEDS[1][0]),
             best_at(TWO_ARCS, SPEEDS[2][0]),
             *(worst_at(AIM, col) for col, _ in SPEEDS)),
@@ -159,8 +186,13 @@ register_table(TableSpec(
            "`ch4-line-50`, `ch4-line-90`, every choice commented there). Each method's "
            "parameters: best mean over the three speeds on a small grid of its own (listed "
            "in the formulations). Without sensor noise every run is deterministic, so the "
-           "seeds repeat one run (CI 0). The thesis gives Spiral and SpiralIn one row; the "
-           "last four rows are beyond the thesis's table."),
+           "seeds repeat one run (CI 0) and the findings compare exact differences. The "
+           "thesis gives Spiral and SpiralIn one row; the NMPC, LTV-MPC and two other rows "
+           "are beyond the thesis's table. D_max is not stated in the thesis: table-4.1-dmax "
+           "runs every row at 60–150 m. **The static Circle cell is ill-conditioned**: the "
+           "30 m circle keeps the target exactly on the FOV edge (bearing 90°), so a "
+           "half-FOV of 90° ± 0.2° moves it across its whole range (the two band rows, "
+           "static column); read it as the band, not as one number."),
 ))
 
 
@@ -169,33 +201,48 @@ register_table(TableSpec(
 SNRS = (("none", "no-noise", 0.69), ("25.8", "snr-25.8", 0.63), ("10", "snr-10", None),
         ("3", "snr-3", None), ("1", "snr-1", None), ("0.7", "snr-0.7", 0.51),
         ("0.4", "snr-0.4", 0.41))
-NOISE_ROWS = (("spiral, V_t = 0.5 V_d (the thesis's setup, our choice)", "ch4-noise-50", True),
-              ("spiral, V_t = 0 (Table 4.1 static target)", "ch4-noise-static", False))
+# (row, formulation, thesis numbers shown?, variant prefix of the noisy columns)
+NOISE_ROWS = (("spiral, V_t = 0.5 V_d, uniform noise (the thesis's setup, our choice)",
+               "ch4-noise-50", True, "snr-"),
+              ("spiral, V_t = 0.5 V_d, Gaussian noise (the first reading)", "ch4-noise-50",
+               False, "gauss-snr-"),
+              ("spiral, V_t = 0, uniform noise (Table 4.1 static target)", "ch4-noise-static",
+               False, "snr-"))
+
+
+def _noise_variant(prefix: str, variant: str) -> str:
+    return variant if variant == "no-noise" else prefix + variant.removeprefix("snr-")
 
 
 def decreasing(row: str) -> Check:
     """Thesis finding: visibility falls as the SNR falls (over the thesis's columns)."""
     cols = [c for c, _, thesis in SNRS if thesis is not None]
 
-    def check(means: Means) -> tuple[str, bool]:
-        vals = [means[(row, c)][VIS] for c in cols]
+    def check(samples: Samples) -> tuple[str, Verdict]:
+        vals = [samples[(row, c)][VIS] for c in cols]
         text = ", ".join(f"SNR {c}: {v:.1%}" for c, v in zip(cols, vals, strict=True))
-        return (f"{row.split(' (')[0]}: visibility decreases with the SNR ({text})",
-                all(a > b for a, b in zip(vals, vals[1:], strict=False)))
+        steps = [samples.paired((row, a), (row, b), VIS, "higher")
+                 for a, b in zip(cols, cols[1:], strict=False)]
+        v = weakest(steps)
+        k = steps.index(v)
+        return (f"{row.split(' (')[0]}: visibility decreases with the SNR at every step "
+                f"({text}; deciding step: {cols[k]} → {cols[k + 1]})", v)
     return check
 
 
 def below_one_collapses(row: str) -> Check:
     """Thesis finding (4.4.2): under SNR 1 the pursuit deteriorates (here: loses over a
     quarter of the noise-free visibility at SNR 0.4)."""
-    def check(means: Means) -> tuple[str, bool]:
-        clean, worst = means[(row, "none")][VIS], means[(row, "0.4")][VIS]
+    def check(samples: Samples) -> tuple[str, Verdict]:
+        clean, worst = samples[(row, "none")][VIS], samples[(row, "0.4")][VIS]
         return (f"{row.split(' (')[0]}: SNR 0.4 loses more than a quarter of the noise-free "
-                f"visibility ({worst:.1%} vs {clean:.1%})", worst < 0.75 * clean)
+                f"visibility ({worst:.1%} vs {clean:.1%}; Δ = 0.75·clean − noisy)",
+                samples.paired((row, "0.4"), (row, "none"), VIS, "lower",
+                               scale_theirs=0.75))
     return check
 
 
-def figures_42(out: Any, quick: bool) -> list[Path]:
+def figures_42(out: Any, quick: bool) -> list[tuple[Path, str]]:
     """The spiral's paths in the target's frame at the thesis's four SNRs (seed 0)."""
     from mpctrack.experiments.plots import plt, save
     from mpctrack.problem.load import find_formulation
@@ -205,9 +252,9 @@ def figures_42(out: Any, quick: bool) -> list[Path]:
     out = Path(out)
     duration = 300.0 if quick else None
     paths = []
-    for row, form_name, _ in NOISE_ROWS:
+    for k, (row, form_name, _, prefix) in enumerate(NOISE_ROWS):
         form = load_formulation(find_formulation(form_name))
-        shown = [(c, v) for c, v, thesis in SNRS if thesis is not None]
+        shown = [(c, _noise_variant(prefix, v)) for c, v, thesis in SNRS if thesis is not None]
         fig, axes = plt.subplots(1, len(shown), figsize=(5 * len(shown), 5))
         for ax, (col, variant) in zip(axes, shown, strict=True):
             res = simulate(form, variant, duration=duration)
@@ -221,7 +268,8 @@ def figures_42(out: Any, quick: bool) -> list[Path]:
             ax.set_title(f"SNR {col}: τ_vis {res.metrics[VIS]:.1%}", fontsize=9)
         fig.suptitle(f"{row}: UAV path in the target's frame, red where not seen (Table 4.2)",
                      fontsize=10)
-        paths.append(save(fig, out / f"table-4.2-{form_name}.png"))
+        paths.append((save(fig, out / f"table-4.2-{k}-{form_name}-{prefix.rstrip('-')}.png"),
+                      _caption(f"Table 4.2, {row}", duration)))
     return paths
 
 
@@ -230,17 +278,81 @@ register_table(TableSpec(
     title="Spiral visibility ratio against the sensor's SNR (white noise on η)",
     thesis_ref="4.4.2, Table 4.2, eq. 4.10",
     metrics=(VIS,),
-    rows=tuple(row for row, _, _ in NOISE_ROWS),
+    rows=tuple(row for row, _, _, _ in NOISE_ROWS),
     columns=tuple(col for col, _, _ in SNRS),
-    cells={(row, col): Cell(form, variant, {VIS: thesis} if thesis is not None and own else {})
-           for row, form, own in NOISE_ROWS for col, variant, thesis in SNRS},
-    checks=tuple(c(row) for row, _, _ in NOISE_ROWS for c in (decreasing, below_one_collapses)),
+    cells={(row, col): Cell(form, _noise_variant(prefix, variant),
+                            {VIS: thesis} if thesis is not None and own else {})
+           for row, form, own, prefix in NOISE_ROWS for col, variant, thesis in SNRS},
+    checks=tuple(c(row) for row, _, _, _ in NOISE_ROWS
+                 for c in (decreasing, below_one_collapses)),
     seeds=10, quick_seeds=3,
     figures=figures_42,
-    notes=("Noise: white Gaussian noise added to the measured η, mean |noise| = A_signal/√SNR "
-           "(eq. 4.10), A_signal the running mean of |η|; η comes from the image coordinates "
-           "(eq. 4.4) of a camera with a focal length. 4.4.2 does not say which setup gave "
+    notes=("Noise: white noise added to the measured η at SNR = (A_signal/A_noise)² "
+           "(eq. 4.10), A_signal the running mean of |η|, the last sighting placed from the "
+           "noisy η (the noisy memory kept); η comes from the image coordinates (eq. 4.4) of "
+           "a camera with a focal length. Default reading (the thesis's numbers sit beside "
+           "it): uniform on ±A_noise, A_noise the peak amplitude. The Gaussian row is the "
+           "first reading, mean |noise| = A_noise (σ = 1.25·A_noise, 2.5× the uniform "
+           "noise's mean |noise|), shown beside it. 4.4.2 does not say which setup gave "
            "its noise-free 69% (Table 4.1 has 97%); we use the Table 4.1 target at 0.5 V_d, "
            "whose noise-free spiral is the nearest to 69% (formulation `ch4-noise-50`), and "
            "show the static target beside it. Columns 10, 3 and 1 are ours."),
+))
+
+
+# ------------------------------------------------------- Table 4.1, D_max sensitivity
+
+DMAX = (60, 90, 110, 130, 150)  # m; 150 is the main table's (ch4-static, ch4-line-*)
+
+
+def _dmax_form(d: int, form: str) -> str:
+    return form if d == 150 else form.replace("ch4-", f"ch4-dmax{d}-", 1)
+
+
+def _dmax_cells() -> dict[tuple[str, str], Cell]:
+    cells = {}
+    for row, variant, thesis in METHODS:
+        for k, (col, form) in enumerate(SPEEDS):
+            for d in DMAX:
+                cells[(f"{row} · {col}", f"{d} m")] = Cell(
+                    _dmax_form(d, form), variant, {VIS: thesis[k]} if thesis else {})
+    return cells
+
+
+def figure_dmax(samples: Samples, out: Any) -> list[tuple[Path, str]]:
+    """τ_vis against D_max, one panel per target speed, one line per method (measured)."""
+    from mpctrack.experiments.plots import plt, save
+
+    fig, axes = plt.subplots(1, len(SPEEDS), figsize=(6 * len(SPEEDS), 4.8), sharey=True)
+    for ax, (col, _) in zip(axes, SPEEDS, strict=True):
+        for j, (row, _, _) in enumerate(METHODS):
+            ys = [samples[(f"{row} · {col}", f"{d} m")][VIS] if samples.seeds(
+                (f"{row} · {col}", f"{d} m")) else np.nan for d in DMAX]
+            ax.plot(DMAX, ys, marker="osD^v<>P*X"[j % 10], lw=1, label=row.split(" [")[0])
+        ax.set_xlabel("camera range D_max (m)")
+        ax.set_title(col, fontsize=10)
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("τ_vis")
+    axes[-1].legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    fig.suptitle("Table 4.1 against the camera range D_max (not stated in the thesis)")
+    return [(save(fig, Path(out) / "table-4.1-dmax.png"),
+             "τ_vis against D_max for every Table 4.1 row, from this table's runs "
+             "(deterministic, one run per point).")]
+
+
+register_table(TableSpec(
+    name="table-4.1-dmax",
+    title="Table 4.1 against the camera range D_max (60–150 m), every row",
+    thesis_ref="4.4.1, Table 4.1 (D_max not stated; the thesis numbers repeat in every column)",
+    metrics=(VIS,),
+    rows=tuple(f"{row} · {col}" for row, _, _ in METHODS for col, _ in SPEEDS),
+    columns=tuple(f"{d} m" for d in DMAX),
+    cells=_dmax_cells(),
+    deterministic=True, seeds=1, quick_seeds=1, quick_duration=200.0,
+    result_figures=figure_dmax,
+    notes=("Every Table 4.1 row at five camera ranges (formulations `ch4-dmax<D>-*`, which "
+           "change only `uav.camera.range`; 150 m is the main table's). The spiral's mode "
+           "switch scales with D_max (d_max_frac · D_max). Runs without noise are "
+           "deterministic: one seed per cell."),
 ))

@@ -10,10 +10,13 @@
 * ``table-5.5`` — visibility loss with one UAV, one plus a randomly moving one, and two
   hierarchical UAVs.
 
-The thesis's score V_is = 100·T_lost/T_total + Σ flags (5.5.1) — lower is better. Its
-absolute values (118–324) cannot be percentages plus a few flags; they depend on unstated
-parameters, so what we reproduce is the experiment, the metric and the ordering of the
-methods (REPRODUCTION.md). Rows marked "(ours)" go beyond the thesis.
+The thesis's score V_is = 100·T_lost/T_total + Σ flags (5.5.1) — lower is better — is
+printed in two readings: ``score`` flags entries into the band around NFZs only;
+``score_thesis_flags`` flags "every time the UAV comes too close to an obstacle", occluders
+included (5.5.1; the thesis's UAV "met about 200 obstacles" an hour), which puts V_is in
+the thesis's range (118–324), so the thesis's numbers sit beside that reading. T_lost %
+and both flag counts are printed apart; the findings are decided on the thesis reading.
+Rows marked "(ours)" go beyond the thesis.
 
 ``python -m mpctrack.reproduce.ch5`` measures the bifurcations and obstacles the target meets
 per hour in each road world (the thesis's measure of road complexity).
@@ -27,7 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from mpctrack.reproduce.spec import Cell, TableSpec, register_table
+from mpctrack.reproduce.spec import Cell, Samples, TableSpec, paired_check, register_table
+from mpctrack.reproduce.stats import Verdict, paired_verdict, weakest
 
 Means = Mapping[tuple[str, str], Mapping[str, float]]
 # Method columns and the planner-variant prefix each uses in the ch5 formulations. To add
@@ -40,6 +44,9 @@ THESIS_COLUMNS = ("Greedy", "A*")  # the order of the thesis's number pairs belo
 # 1 h runs in the formulations (thesis: "about one hour"); quick: 150 s, 2 seeds (a first
 # look for a newcomer: `reproduce all --quick` must finish in 3 minutes on 2 cores)
 RUNS = dict(seeds=5, quick_seeds=2, quick_duration=150.0)
+VIS_IS = "score_thesis_flags"  # the V_is reading the thesis's numbers are compared with
+# both V_is readings, their first term and their flag counts, apart (issue 16, item 3)
+SCORES = (VIS_IS, "score", "lost_pct", "thesis_flags", "flags")
 
 PRED, NONE = "Road + target prediction", "Road + no target prediction"
 THESIS_MID = "Road + midpoint exactly as the thesis (ours: no dead reckoning)"
@@ -73,7 +80,7 @@ BIMODAL_NOTE = (
 
 
 def _thesis_score(value: float | None) -> dict[str, float]:
-    return {} if value is None else {"score": value}
+    return {} if value is None else {VIS_IS: value}
 
 
 def _thesis_pair(pair: tuple[float, float] | None, col: str) -> dict[str, float]:
@@ -93,21 +100,19 @@ def _road_cells(world: str) -> dict[tuple[str, str], Cell]:
 
 
 # ------------------------------------------------------------------------ checks
-def _astar_beats_greedy(row: str, metric: str = "score"):  # noqa: ANN202 - a check
-    def check(means: Means) -> tuple[str, bool]:
-        g, a = means[(row, "Greedy")][metric], means[(row, "A*")][metric]
-        return f"A* ≤ Greedy, {row} ({a:.2f} vs {g:.2f})", a <= g
-    return check
+def _astar_beats_greedy(row: str, metric: str = VIS_IS):  # noqa: ANN202 - a check
+    return paired_check((row, "A*"), (row, "Greedy"), metric, "lower",
+                        f"A* below Greedy, {row} ({{ours:.2f}} vs {{theirs:.2f}})")
 
 
 def _prediction_helps(pred: str, none: str, col: str, better: bool = True):  # noqa: ANN202
-    def check(means: Means) -> tuple[str, bool]:
-        p, n = means[(pred, col)]["score"], means[(none, col)]["score"]
-        if better:
-            return f"{col}: prediction helps ({pred} {p:.2f} < {none} {n:.2f})", p < n
-        return f"{col}, off-road: no prediction beats prediction (thesis; {n:.2f} vs " \
-               f"{p:.2f})", n < p
-    return check
+    if better:
+        return paired_check((pred, col), (none, col), VIS_IS, "lower",
+                            f"{col}: prediction helps ({pred} {{ours:.2f}} < {none} "
+                            "{theirs:.2f})")
+    return paired_check((none, col), (pred, col), VIS_IS, "lower",
+                        f"{col}, off-road: no prediction beats prediction (thesis; "
+                        "{ours:.2f} vs {theirs:.2f})")
 
 
 def _road_checks(rows: tuple[str, ...]) -> tuple[Any, ...]:
@@ -116,7 +121,8 @@ def _road_checks(rows: tuple[str, ...]) -> tuple[Any, ...]:
 
 
 # ------------------------------------------------------------------------ figures
-def _figure(formulation: str, planner: str, out: Path, duration: float, title: str) -> Path:
+def _figure(formulation: str, planner: str, out: Path, duration: float, title: str
+            ) -> tuple[Path, str]:
     from mpctrack.experiments import plots
     from mpctrack.problem.load import find_formulation
     from mpctrack.sim.build import load_formulation
@@ -128,22 +134,22 @@ def _figure(formulation: str, planner: str, out: Path, duration: float, title: s
     plots.trajectory(res, out, title=f"{title}\n{formulation} · {planner} · seed 0 · "
                                      f"{duration:.0f} s · τ_vis {100 * m['visibility_ratio']:.1f}%"
                                      f" · NFZ incursions {m['nfz_incursions']}")
-    return out
+    return out, f"{title}: one re-simulated run, seed 0, {duration:.0f} s."
 
 
-def _fig_5_15(out_dir: Any, quick: bool) -> list[Path]:
+def _fig_5_15(out_dir: Any, quick: bool) -> list[tuple[Path, str]]:
     return [_figure("ch5-road-simple", "greedy-pred", Path(out_dir) / "fig-5.15-road.png",
                     150.0 if quick else 400.0,
                     "Fig. 5.15: the UAV pursuing the target on a road (greedy)")]
 
 
-def _fig_5_18(out_dir: Any, quick: bool) -> list[Path]:
+def _fig_5_18(out_dir: Any, quick: bool) -> list[tuple[Path, str]]:
     return [_figure("ch5-team-2uav", "hierarchical", Path(out_dir) / "fig-5.18-two-uavs.png",
                     120.0 if quick else 300.0,
                     "Fig. 5.18: two UAVs (hierarchical) chasing an evasive target")]
 
 
-def _fig_prelim(out_dir: Any, quick: bool) -> list[Path]:
+def _fig_prelim(out_dir: Any, quick: bool) -> list[tuple[Path, str]]:
     return [_figure("ch5-prelim", "astar", Path(out_dir) / "prelim-5.5-astar.png",
                     120.0 if quick else 300.0, "5.5.1 preliminary run: A*")]
 
@@ -153,7 +159,7 @@ register_table(TableSpec(
     name="prelim-5.5",
     title="preliminary run: neutral target on a large circle",
     thesis_ref="5.5.1 \"Preliminary Simulations\" (90 min; A* 142, Greedy 245)",
-    metrics=("score", "visibility_ratio"),
+    metrics=SCORES,
     rows=("Target on a circle, UAV within 100 m",),
     columns=COLUMNS,
     cells={("Target on a circle, UAV within 100 m", c): Cell("ch5-prelim", KIND[c],
@@ -179,7 +185,7 @@ register_table(TableSpec(
     name="table-5.1",
     title="very simple road network, and the off-road evader",
     thesis_ref="Table 5.1 (about 60 bifurcations and 200 obstacles met per hour)",
-    metrics=("score", "visibility_ratio"),
+    metrics=SCORES,
     rows=(*ROAD_ROWS, OFF_PRED, OFF_NONE),
     columns=COLUMNS,
     cells=_t51_cells,
@@ -200,7 +206,7 @@ register_table(TableSpec(
     name="table-5.2",
     title="medium complexity road network",
     thesis_ref="Table 5.2 (120 bifurcations and 200 obstacles)",
-    metrics=("score", "visibility_ratio"),
+    metrics=SCORES,
     rows=ROAD_ROWS,
     columns=COLUMNS,
     cells=_road_cells("medium"),
@@ -215,7 +221,7 @@ register_table(TableSpec(
     name="table-5.3",
     title="complex road network",
     thesis_ref="Table 5.3 (120 bifurcations and 300 obstacles)",
-    metrics=("score", "visibility_ratio"),
+    metrics=SCORES,
     rows=ROAD_ROWS,
     columns=COLUMNS,
     cells=_road_cells("complex"),
@@ -246,13 +252,29 @@ def _t54_cells() -> dict[tuple[str, str], Cell]:
 
 
 def _benefit(means: Means, w: str, col: str) -> float:
-    return means[(f"{w.capitalize()} · no prediction", col)]["score"] - \
-        means[(f"{w.capitalize()} · prediction", col)]["score"]
+    return means[(f"{w.capitalize()} · no prediction", col)][VIS_IS] - \
+        means[(f"{w.capitalize()} · prediction", col)][VIS_IS]
+
+
+def _benefits(samples: Samples, w: str, col: str) -> list[float]:
+    """Per seed (seeds 0…N−1 of the table): the benefit of prediction on world ``w``."""
+    keys = (f"{w.capitalize()} · no prediction", col), (f"{w.capitalize()} · prediction", col)
+    seeds = sorted(set(samples.seeds(keys[0])) & set(samples.seeds(keys[1])))
+    a, b = (samples.values(k, VIS_IS, seeds) for k in keys)
+    return [x - y for x, y in zip(a, b, strict=True)]
+
+
+def _more_benefit(samples: Samples, w1: str, w2: str, col: str) -> Verdict:
+    """Benefit on ``w1`` above benefit on ``w2``, paired by seed (the worlds differ, so
+    the pairing is nominal: a paired test on independent samples stays valid)."""
+    a, b = _benefits(samples, w1, col), _benefits(samples, w2, col)
+    n = min(len(a), len(b))
+    return paired_verdict(a[:n], b[:n], "higher")
 
 
 def _t54_derive(means: Means) -> str:
-    lines = ["Benefit of prediction, score(no prediction) − score(prediction) — what the "
-             "thesis's Table 5.4 prints:", "",
+    lines = ["Benefit of prediction, V_is(no prediction) − V_is(prediction), thesis flags "
+             "reading — what the thesis's Table 5.4 prints:", "",
              "| road network | Greedy thesis | Greedy ours | A* thesis | A* ours |",
              "|---|---|---|---|---|"]
     for w in WORLDS:
@@ -267,25 +289,27 @@ def _t54_derive(means: Means) -> str:
         for lab, trow in (("prediction", PRED), ("no prediction", NONE)):
             g, a = THESIS[w][trow]
             key = f"{w.capitalize()} · {lab}"
-            ours = means[(key, "Greedy")]["score"] - means[(key, "A*")]["score"]
+            ours = means[(key, "Greedy")][VIS_IS] - means[(key, "A*")][VIS_IS]
             row += [f"{g - a:.1f}", f"{ours:.2f}"]
         lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines)
 
 
 def _benefit_grows(col: str):  # noqa: ANN202 - a check
-    def check(means: Means) -> tuple[str, bool]:
-        b = [_benefit(means, w, col) for w in WORLDS]
+    def check(samples: Samples) -> tuple[str, Verdict]:
+        b = [_benefit(samples, w, col) for w in WORLDS]
+        v = weakest([_more_benefit(samples, "medium", "simple", col),
+                     _more_benefit(samples, "complex", "medium", col)])
         return (f"{col}: the benefit of prediction grows with road complexity (simple "
-                f"{b[0]:.2f}, medium {b[1]:.2f}, complex {b[2]:.2f})", b[0] < b[1] < b[2])
+                f"{b[0]:.2f}, medium {b[1]:.2f}, complex {b[2]:.2f})", v)
     return check
 
 
 def _benefit_complex_over_simple(col: str):  # noqa: ANN202 - a check
-    def check(means: Means) -> tuple[str, bool]:
-        s, c = _benefit(means, "simple", col), _benefit(means, "complex", col)
-        return f"{col}: prediction helps more on the complex network than on the simple " \
-               f"one ({c:.2f} vs {s:.2f})", c > s
+    def check(samples: Samples) -> tuple[str, Verdict]:
+        s, c = _benefit(samples, "simple", col), _benefit(samples, "complex", col)
+        return (f"{col}: prediction helps more on the complex network than on the simple "
+                f"one ({c:.2f} vs {s:.2f})", _more_benefit(samples, "complex", "simple", col))
     return check
 
 
@@ -293,7 +317,7 @@ register_table(TableSpec(
     name="table-5.4",
     title="Greedy − A* and the benefit of prediction across road complexities",
     thesis_ref="Table 5.4, derived from Tables 5.1–5.3",
-    metrics=("score",),
+    metrics=(VIS_IS, "score"),
     rows=T54_ROWS,
     columns=COLUMNS,
     cells=_t54_cells(),
@@ -319,17 +343,17 @@ T55_COLS = ("1 UAV", "2 UAVs (UAV2: Random)", "2 UAVs (UAV2: Hierarchical)",
 
 
 def _less_loss(a: str, b: str):  # noqa: ANN202 - a check
-    def check(means: Means) -> tuple[str, bool]:
-        x, y = means[(T55_ROW, a)]["vis_loss_s"], means[(T55_ROW, b)]["vis_loss_s"]
-        return f"{a} loses the target for less time than {b} ({x:.1f} s vs {y:.1f} s)", x < y
-    return check
+    return paired_check((T55_ROW, a), (T55_ROW, b), "vis_loss_s", "lower",
+                        f"{a} loses the target for less time than {b} ({{ours:.1f}} s vs "
+                        "{theirs:.1f} s)")
 
 
 register_table(TableSpec(
     name="table-5.5",
     title="one UAV, one plus a random UAV, two hierarchical UAVs",
     thesis_ref="Table 5.5 (5.6.3: losses of 93, 69 and 48 s)",
-    metrics=("vis_loss_s", "visibility_ratio"),
+    metrics=("vis_loss_s", "lost_pct", "leader_lost_s", "partner_only_s",
+             "partner_nearest_pct"),
     rows=(T55_ROW,),
     columns=T55_COLS,
     cells={
@@ -346,12 +370,17 @@ register_table(TableSpec(
     notes=("The off-road arena of ch5-offroad with an evader hiding from the nearest UAV "
            "(J_sh^t, eq. 5.15); team visibility is the OR (eq. 5.17). UAV I: A* "
            "without prediction; hierarchical UAV II: A* against UAV I's plan with the "
-           "no-overlap term w_ov·J_ov (5.6.1); random UAV II: pseudo-random arcs. The "
-           "thesis does not give its run length, so its seconds and ours are not on one "
-           "scale: compare the ordering (thesis: 50% and 34% less loss than one UAV). "
-           "Ours: 1 h runs (quick: 150 s). " + DEAD_RECKONING_NOTE),
+           "no-overlap term w_ov·J_ov (5.6.1); random UAV II: pseudo-random arcs. "
+           "**Duration: 900 s runs** (quick: 150 s), the span of the thesis's loss-against-"
+           "time graph (Fig. 5.17, about 15 min); the formulations' own 1 h runs lose "
+           "more, the loss growing about linearly with time. Why UAV II at random helps "
+           "or not: `leader_lost_s` is UAV I's own loss in the team, `partner_only_s` the "
+           "seconds only UAV II sees the target (the team's whole gain over UAV I), "
+           "`partner_nearest_pct` the share of time UAV II is the nearer UAV (our evader "
+           "hides from the *nearest* UAV). " + DEAD_RECKONING_NOTE),
     figures=_fig_5_18,
-    **RUNS,
+    **{**RUNS, "seeds": 8},
+    duration=900.0,
 ))
 
 

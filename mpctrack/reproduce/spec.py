@@ -4,8 +4,11 @@ A table is a grid of cells; each cell names a shipped formulation, a planner var
 it and the thesis's number for that cell (None where the thesis has none: our extra
 methods, e.g. NMPC columns). Running a table runs every distinct (formulation, planner)
 pair over the seeds, then prints, for each metric, the thesis number next to our mean and
-95% confidence interval, plus decision-time columns, and the table's qualitative checks
-(the thesis's orderings) as measured.
+95% confidence interval (clipped to the metric's range), plus decision-time columns, and the
+table's qualitative checks (the thesis's orderings) decided by paired statistics: every
+method runs on the same seeds, a check compares seed-paired values with
+:func:`mpctrack.reproduce.stats.paired_verdict` and prints ✔ (holds, significant), ≈ (not
+significant at this number of seeds) or ✘ (significantly reversed).
 
 Chapter modules register their tables with :func:`register_table`; they are found through
 the ``mpctrack.tables`` entry-point group (``pyproject.toml``), as a third party's are.
@@ -36,8 +39,13 @@ class TableSpec:
 
     ``metrics`` are the run-metric keys shown (e.g. ``visibility_ratio``, ``score``,
     ``vis_loss_s``); ``cells[(row, column)]``. ``checks`` are the thesis's qualitative
-    findings: each takes ``means[(row, column)][metric]`` and returns ``(statement, held)``.
+    findings: each takes a :class:`Samples` (``samples[(row, column)][metric]`` is the mean,
+    ``samples.paired(a, b, metric, better)`` the paired verdict of cell a against cell b)
+    and returns ``(statement, verdict)``, the verdict a :class:`~.stats.Verdict` or a
+    ✔/≈/✘ symbol (a bare bool is printed as "by means, untested").
     ``derive`` optionally computes extra rows from the means (Table 5.4 from 5.1–5.3).
+    ``figures(out_dir, quick)`` returns PNG paths, or ``(path, caption)`` pairs whose
+    caption says which seed and duration a re-simulated figure shows.
     """
 
     name: str  # "table-4.1"
@@ -49,16 +57,19 @@ class TableSpec:
     cells: Mapping[tuple[str, str], Cell]
     seeds: int = 10
     quick_seeds: int = 3
+    deterministic: bool = False  # the runs do not depend on the seed (no noise at all)
     duration: float | None = None  # None: the formulation's own
     quick_duration: float | None = None
     notes: str = ""
-    checks: Sequence[Callable[[Mapping[tuple[str, str], Mapping[str, float]]],
-                              tuple[str, bool]]] = ()
+    checks: Sequence[Callable[[Any], tuple[str, Any]]] = ()
     derive: Callable[[Mapping[tuple[str, str], Mapping[str, float]]], Any] | None = None
     # figures(out_dir: Path, quick: bool) -> list of written PNG paths. The hook runs the
     # (short, seed-0) simulations it draws itself: sweeps run in worker processes and keep
     # metrics, not logs.
     figures: Callable[[Any, bool], list[Any]] | None = None
+    # result_figures(samples: Samples, out_dir: Path) -> PNG paths or (path, caption): figures
+    # drawn from the table's own measured runs (no re-simulation)
+    result_figures: Callable[[Any, Any], list[Any]] | None = None
 
     def __post_init__(self) -> None:
         for key in self.cells:
@@ -90,17 +101,100 @@ def _thesis_order(name: str) -> list[tuple[int, int | str]]:
 
 # --------------------------------------------------------------------------- running
 
+# a metric's range: its interval is clipped to it (None: unbounded on that side)
+METRIC_RANGE: dict[str, tuple[float | None, float | None]] = {
+    "visibility_ratio": (0.0, 1.0), "vis_loss_s": (0.0, None), "score": (0.0, None),
+    "score_thesis_flags": (0.0, None), "flags": (0.0, None), "thesis_flags": (0.0, None),
+    "lost_pct": (0.0, 100.0)}
+
+
+class Samples(Mapping[tuple[str, str], Mapping[str, float]]):
+    """What a check reads: ``samples[(row, col)][metric]`` is the cell's mean over its
+    seeds (as before), :meth:`values` the per-seed values and :meth:`paired` the paired
+    verdict of two cells (common random numbers: value k of each is from seed k)."""
+
+    def __init__(self, spec: TableSpec, records: Sequence[dict[str, Any]]) -> None:
+        self.deterministic = spec.deterministic
+        self._by_seed: dict[tuple[str, str], dict[int, Mapping[str, Any]]] = {}
+        for key, cell in spec.cells.items():
+            self._by_seed[key] = {int(r.get("seed", 0)): r["metrics"]
+                                  for r in _cell_records(records, cell)}
+
+    def __getitem__(self, key: tuple[str, str]) -> Mapping[str, float]:
+        runs = self._by_seed[key]
+        if not runs:
+            raise KeyError(f"no runs for cell {key}")
+        names = {m for metrics in runs.values() for m in metrics}
+        out = {}
+        for m in names:
+            vals = [v for v in (r.get(m) for r in runs.values())
+                    if isinstance(v, int | float) and math.isfinite(v)]
+            out[m] = float(sum(vals) / len(vals)) if vals else math.nan
+        return out
+
+    def __iter__(self) -> Any:
+        return iter(self._by_seed)
+
+    def __len__(self) -> int:
+        return len(self._by_seed)
+
+    def seeds(self, key: tuple[str, str]) -> list[int]:
+        """The seeds the cell ran, in order."""
+        return sorted(self._by_seed[key])
+
+    def values(self, key: tuple[str, str], metric: str,
+               seeds: Sequence[int] | None = None) -> list[float]:
+        """The cell's ``metric`` per seed (NaN where missing), in seed order."""
+        runs = self._by_seed[key]
+        out = []
+        for s in self.seeds(key) if seeds is None else seeds:
+            v = runs.get(s, {}).get(metric)
+            out.append(float(v) if isinstance(v, int | float) else math.nan)
+        return out
+
+    def paired(self, ours: tuple[str, str], theirs: tuple[str, str], metric: str,
+               better: str, scale_theirs: float = 1.0) -> Any:
+        """:func:`~.stats.paired_verdict` of cell ``ours`` against cell ``theirs`` on the
+        seeds both ran (``theirs`` times ``scale_theirs``: "loses over a quarter" compares
+        ours with 0.75·theirs)."""
+        from mpctrack.reproduce.stats import paired_verdict
+
+        common = sorted(set(self._by_seed[ours]) & set(self._by_seed[theirs]))
+        b = [scale_theirs * v for v in self.values(theirs, metric, common)]
+        return paired_verdict(self.values(ours, metric, common), b, better,  # type: ignore[arg-type]
+                              deterministic=self.deterministic)
+
+
+def paired_check(ours: tuple[str, str], theirs: tuple[str, str], metric: str,
+                 better: str, text: str) -> Callable[[Samples], tuple[str, Any]]:
+    """A finding "cell ``ours`` is better than cell ``theirs`` on ``metric``", decided by
+    the paired verdict; ``text`` may use ``{ours}`` and ``{theirs}`` (the two means)."""
+    def check(samples: Samples) -> tuple[str, Any]:
+        a, b = samples[ours][metric], samples[theirs][metric]
+        return (text.format(ours=a, theirs=b),
+                samples.paired(ours, theirs, metric, better))
+    return check
+
+
 TIME_METRICS = ("decision_ms_median", "decision_ms_p95", "realtime_factor")
 SAFETY_METRICS = ("nfz_incursions", "min_nfz_clearance_m", "flags", "solver_failures",
                   "fallbacks", "safety_overrides")
 
 
-def table_jobs(spec: TableSpec, quick: bool) -> list[Any]:
-    """The distinct runs a table needs."""
+def seeds_of(spec: TableSpec, quick: bool, seeds: int | None = None) -> int:
+    """Seeds per cell: ``seeds`` (``reproduce --seeds N``) or the table's own."""
+    if seeds is not None:
+        return seeds
+    return spec.quick_seeds if quick else spec.seeds
+
+
+def table_jobs(spec: TableSpec, quick: bool, n_seeds: int | None = None) -> list[Any]:
+    """The distinct runs a table needs (seeds 0 … N−1 for every cell: common random
+    numbers across the table's methods)."""
     from mpctrack.experiments.sweep import Job
     from mpctrack.problem.load import find_formulation
 
-    seeds = spec.quick_seeds if quick else spec.seeds
+    seeds = seeds_of(spec, quick, n_seeds)
     duration = spec.quick_duration if quick else spec.duration
     jobs = []
     for cell in spec.cells.values():
@@ -109,7 +203,46 @@ def table_jobs(spec: TableSpec, quick: bool) -> list[Any]:
     return list(dict.fromkeys(jobs))
 
 
-def render_table(spec: TableSpec, records: Sequence[dict[str, Any]], quick: bool) -> str:
+def _fmt_clipped(metric: str, mean: float, half: float) -> str:
+    """``mean ± half``, or ``mean [low, high]`` where the interval leaves the metric's
+    range and is clipped to it."""
+    from mpctrack.experiments.report import fmt
+    from mpctrack.reproduce.stats import clip_interval
+
+    lo_b, hi_b = METRIC_RANGE.get(metric, (None, None))
+    if not (math.isfinite(mean) and math.isfinite(half)):
+        return fmt(metric, mean, half)
+    lo, hi = clip_interval(mean, half, lo_b, hi_b)
+    if (lo, hi) == (mean - half, mean + half):
+        return fmt(metric, mean, half)
+    if metric == "visibility_ratio":
+        return f"{100 * mean:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]"
+    return f"{fmt(metric, mean)} [{fmt(metric, lo)}, {fmt(metric, hi)}]"
+
+
+def render_findings(spec: TableSpec, samples: Samples) -> list[str]:
+    """The table's findings, one ✔/≈/✘ line each, with the paired statistic behind it."""
+    from mpctrack.reproduce.stats import WORDS, Verdict
+
+    out = []
+    for check in spec.checks:
+        try:
+            statement, verdict = check(samples)
+        except (KeyError, ValueError, TypeError) as err:
+            out.append(f"- ≈ could not be decided: (check could not run: {err})")
+            continue
+        if isinstance(verdict, Verdict):
+            out.append(f"- {verdict.symbol} {verdict.word}: {statement} "
+                       f"({verdict.describe()})")
+        elif isinstance(verdict, bool):
+            out.append(f"- {'✔' if verdict else '✘'} by means, untested: {statement}")
+        else:
+            out.append(f"- {verdict} {WORDS.get(str(verdict), '?')}: {statement}")
+    return out
+
+
+def render_table(spec: TableSpec, records: Sequence[dict[str, Any]], quick: bool,
+                 n_seeds: int | None = None) -> str:
     """Markdown for one table: thesis beside ours for each metric, compute cost, checks."""
     from mpctrack.experiments.report import METRICS, fmt, markdown_table, summarize
 
@@ -117,12 +250,14 @@ def render_table(spec: TableSpec, records: Sequence[dict[str, Any]], quick: bool
     summary = summarize(records, wanted)
     cell_stats = {key: summary.get((c.formulation, c.planner), {}) for key, c in
                   spec.cells.items()}
-    seeds = spec.quick_seeds if quick else spec.seeds
+    seeds = seeds_of(spec, quick, n_seeds)
     duration = spec.quick_duration if quick else spec.duration
     length = "each formulation's own duration" if duration is None else f"{duration:g} s runs"
     out = [f"## {spec.name}: {spec.title}", "", f"Thesis: {spec.thesis_ref}. "
-           f"{seeds} seed{'s' if seeds != 1 else ''} per cell, {length}"
-           f"{' (quick)' if quick else ''}; ours = mean ± 95% CI (Student t).", ""]
+           f"{seeds} seed{'s' if seeds != 1 else ''} per cell (seeds 0–{seeds - 1}, the same "
+           f"for every cell), {length}{' (quick)' if quick else ''}; ours = mean ± 95% CI "
+           "(Student t, clipped to the metric's range); the seeds each cell actually ran are "
+           "in the compute-cost table.", ""]
     if spec.notes:
         out += [spec.notes, ""]
     for metric in spec.metrics:
@@ -138,11 +273,11 @@ def render_table(spec: TableSpec, records: Sequence[dict[str, Any]], quick: bool
                     line += ["", ""]
                     continue
                 st = cell_stats[(row, col)].get(metric, (math.nan, math.nan, 0))
-                line += [fmt(metric, cell.thesis.get(metric)), fmt(metric, st[0], st[1])]
+                line += [fmt(metric, cell.thesis.get(metric)), _fmt_clipped(metric, st[0], st[1])]
             rows.append(line)
         out += [markdown_table(header, rows), ""]
     # compute cost and safety, one line per cell
-    header = ["cell", "planner", "decide ms median", "decide ms p95", "real-time ×",
+    header = ["cell", "planner", "seeds", "decide ms median", "decide ms p95", "real-time ×",
               "NFZ incursions", "min NFZ clearance (m)", "guard overrides", "solver failures",
               "fallbacks"]
     rows = []
@@ -153,6 +288,7 @@ def render_table(spec: TableSpec, records: Sequence[dict[str, Any]], quick: bool
             return st.get(m, (math.nan,))[0]
 
         rows.append([f"{row} / {col}", f"`{cell.formulation}` · `{cell.planner}`",
+                     str(len(_cell_records(records, cell))),
                      fmt("decision_ms_median", g("decision_ms_median")),
                      fmt("decision_ms_p95", g("decision_ms_p95")),
                      fmt("realtime_factor", g("realtime_factor")),
@@ -163,19 +299,17 @@ def render_table(spec: TableSpec, records: Sequence[dict[str, Any]], quick: bool
                      _total(records, cell, "fallbacks")])
     out += ["Compute cost and safety (totals over seeds for counts):", "",
             markdown_table(header, rows), ""]
-    means = {key: {m: v[0] for m, v in st.items()} for key, st in cell_stats.items()}
+    samples = Samples(spec, records)
     if spec.derive is not None:
-        derived = spec.derive(means)
+        derived = spec.derive(samples)
         if derived:
             out += [str(derived), ""]
     if spec.checks:
-        out += ["Thesis findings, as measured here:", ""]
-        for check in spec.checks:
-            try:
-                statement, held = check(means)
-            except (KeyError, ValueError, TypeError) as err:
-                statement, held = f"(check could not run: {err})", False
-            out.append(f"- {'✔ holds' if held else '✘ does not hold'}: {statement}")
+        out += ["Thesis findings, as measured here (paired over the seeds both cells ran; "
+                "✔ holds and significant at 5%, ≈ not significant at this size, ✘ "
+                "significantly reversed; Δ is the mean paired difference, positive when the "
+                "finding's direction holds, with its 95% interval):", ""]
+        out += render_findings(spec, samples)
         out.append("")
     return "\n".join(out)
 
@@ -211,26 +345,35 @@ def _metric_vs_time(spec: TableSpec, records: Sequence[dict[str, Any]], out: Any
 
 def run_tables(names: Sequence[str], quick: bool, out_dir: Any, executor: str = "processes",
                workers: int = 2, scheduler: str | None = None, resume: bool = False,
-               progress: bool = True, figures: bool = True) -> tuple[str, list[Any]]:
-    """Run the named tables into ``out_dir``; write ``report.md``; return it and failures."""
+               progress: bool = True, figures: bool = True, seeds: int | None = None
+               ) -> tuple[str, list[Any]]:
+    """Run the named tables into ``out_dir``; write ``report.md``; return it and failures.
+    ``seeds`` overrides every table's number of seeds per cell."""
     from pathlib import Path
 
     from mpctrack.experiments.results import write_atomic
     from mpctrack.experiments.sweep import run_sweep
 
     specs = [tables()[n] for n in names]
-    jobs = [j for s in specs for j in table_jobs(s, quick)]
+    jobs = [j for s in specs for j in table_jobs(s, quick, seeds)]
     records, failures = run_sweep(jobs, out_dir, executor, workers, scheduler, resume, progress)
     out = Path(out_dir)
     parts = ["# mpctrack reproduce" + (" (quick)" if quick else ""), ""]
     for spec in specs:
-        parts.append(render_table(spec, records, quick))
+        parts.append(render_table(spec, records, quick, seeds))
         if figures:
-            paths = [_metric_vs_time(spec, records, out)]
+            paths: list[Any] = [(_metric_vs_time(spec, records, out),
+                                 f"{spec.metrics[0]} (mean ± 95% CI over this table's seeds) "
+                                 "against median decision time, log axis")]
+            if spec.result_figures is not None:
+                paths += spec.result_figures(Samples(spec, records), out)
             paths += spec.figures(out, quick) if spec.figures is not None else []
-            for path in paths:
+            for item in paths:
+                path, caption = item if isinstance(item, tuple) else (item, "")
                 rel = Path(path).relative_to(out) if Path(path).is_relative_to(out) else path
                 parts.append(f"![{Path(path).stem}]({rel})")
+                if caption:
+                    parts += ["", f"*{caption}*", ""]
             parts.append("")
     if failures:
         parts += ["## Failed runs", ""] + [f"- {j.formulation} · {j.planner} · seed {j.seed}: "

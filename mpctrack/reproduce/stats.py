@@ -13,9 +13,10 @@ the paired differences ``d_k = ours_k − theirs_k`` (sign-flipped when lower is
   Needs about 10 seeds or more to be meaningful; with fewer, use "t".
 
 The verdict is ``✔`` (holds and significant at ``alpha``), ``✘`` (significantly reversed)
-or ``≈`` (not significant at this sample size). When every paired difference is the same
-number (deterministic runs: the seed changes nothing), the difference is exact: ``✔``/``✘``
-by its sign, ``≈`` when it is 0, with ``method = "exact (all pairs equal)"``.
+or ``≈`` (not significant at this sample size). When two or more paired differences are
+all the same number (deterministic runs: the seed changes nothing), or the caller states
+that the runs are ``deterministic``, the difference is exact: ``✔``/``✘`` by its sign, ``≈``
+when it is 0, with ``method = "exact (…)"``.
 """
 
 from __future__ import annotations
@@ -62,10 +63,12 @@ class Verdict:
 
 def paired_verdict(ours: Sequence[float], theirs: Sequence[float],
                    better: Literal["higher", "lower"], alpha: float = 0.05,
-                   method: Literal["t", "bootstrap"] = "t") -> Verdict:
+                   method: Literal["t", "bootstrap"] = "t", deterministic: bool = False
+                   ) -> Verdict:
     """Is ``ours`` better than ``theirs``? The sequences are paired by seed (index k of
-    both came from seed k); pairs with a non-finite member are dropped. See the module
-    docstring for the tests."""
+    both came from seed k); pairs with a non-finite member are dropped. ``deterministic``:
+    the runs do not depend on the seed, so one pair is exact. See the module docstring
+    for the tests."""
     if better not in ("higher", "lower"):
         raise ValueError(f"better must be 'higher' or 'lower', not {better!r}")
     if len(ours) != len(theirs):
@@ -78,9 +81,10 @@ def paired_verdict(ours: Sequence[float], theirs: Sequence[float],
     if n == 0:
         return Verdict(UNCLEAR, math.nan, math.nan, math.nan, 0, math.nan, "no data")
     mean = float(d.mean())
-    if np.all(d == d[0]):
+    if (n >= 2 or deterministic) and np.all(d == d[0]):
         symbol = HOLDS if mean > 0 else REVERSED if mean < 0 else UNCLEAR
         return Verdict(symbol, mean, mean, mean, n, 0.0 if mean else 1.0,
+                       "exact (deterministic runs)" if deterministic else
                        "exact (all pairs equal)")
     if n < 2:
         return Verdict(UNCLEAR, mean, math.nan, math.nan, n, math.nan, "one pair")
@@ -115,6 +119,19 @@ def combine(verdicts: Iterable[Verdict]) -> str:
     if symbols and all(s == HOLDS for s in symbols):
         return HOLDS
     return UNCLEAR
+
+
+def weakest(verdicts: Sequence[Verdict]) -> Verdict:
+    """The comparison that decides :func:`combine`: a reversed one if any (the most
+    significant), else the least significant one; its symbol is :func:`combine`'s."""
+    if not verdicts:
+        return Verdict(UNCLEAR, math.nan, math.nan, math.nan, 0, math.nan, "no data")
+    reversed_ = [v for v in verdicts if v.symbol == REVERSED]
+    if reversed_:
+        return min(reversed_, key=lambda v: (v.p, v.diff))
+    unclear = [v for v in verdicts if v.symbol == UNCLEAR]
+    pool = unclear or list(verdicts)
+    return max(pool, key=lambda v: (v.p if math.isfinite(v.p) else 2.0, -v.diff))
 
 
 def clip_interval(mean: float, half: float, low: float | None, high: float | None

@@ -42,7 +42,6 @@ class Log:
     team_visible: np.ndarray  # (K,) bool
     bank_cmd: np.ndarray  # (K, n)
     clearance: np.ndarray  # (K, n) min NFZ clearance over the tick's arc, m
-    obstacle_clearance: np.ndarray  # (K, n) ground distance to the nearest occluder, m
     seen_xy: np.ndarray  # (K, 2) last seen target position known to the planners
     decision_t: np.ndarray  # (D,)
     decision_ms: np.ndarray  # (D,) wall time of each planner call
@@ -52,6 +51,8 @@ class Log:
     detected: np.ndarray | None = None  # (K,) bool: the planners were told "seen"
     est_xy: np.ndarray | None = None  # (K, 2) the estimate of the target position now
     wind: np.ndarray | None = None  # (K, n, 2) wind flown through (0 in still air)
+    # (K, n) ground distance to the nearest occluder, m (thesis-reading V_is flags, 5.5.1)
+    obstacle_clearance: np.ndarray | None = None
 
     @classmethod
     def allocate(cls, k: int, n: int, d: int) -> Log:
@@ -224,7 +225,7 @@ def simulate(formulation: Formulation, planner: str | PlannerSpec | None = None,
         w = None if wind is None else wind.sample(states)
         if has_nfz:
             log.clearance[k] = _arc_clearance(world, states, applied, aircraft, dt, w)
-        if has_occluders:  # the thesis-reading V_is flags (5.5.1), at the ticks
+        if has_occluders and log.obstacle_clearance is not None:  # V_is flags (5.5.1)
             log.obstacle_clearance[k] = world.occluder_clearance(states[:, :2])
         log.t[k] = t
         log.uav[k] = states

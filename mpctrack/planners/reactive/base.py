@@ -34,6 +34,11 @@ class ReactiveOptions(GuardOptions):
         "sensor SNR = (A_signal/A_noise)² of the white noise on η "
         "(eq. 4.10); none: no noise",
         default=None, gt=0)
+    noise: Literal["gaussian", "uniform"] = option(
+        "distribution of the white noise on η at the SNR: 'uniform' on ±A_noise (peak "
+        "amplitude A_noise, the Table 4.2 reading, issue 16) or 'gaussian' with mean "
+        "|noise| = A_noise (the first reading, kept as the default of the code)",
+        default="gaussian")
     noise_signal_deg: float | None = option(
         "A_signal, deg (default: running mean of |η| "
         "measured so far)",
@@ -109,8 +114,11 @@ class Reactive:
             a_sig = (math.radians(self.opts.noise_signal_deg) if self.opts.noise_signal_deg
                      else self._eta_abs[0] / self._eta_abs[1])
             a_noise = gd.noise_amplitude(a_sig, self.opts.snr)
-            # white Gaussian noise whose mean absolute value is A_noise
-            eta = float(wrap_angle(eta + self.rng.normal(0.0, a_noise * math.sqrt(math.pi / 2))))
+            if self.opts.noise == "uniform":  # white noise of peak amplitude A_noise
+                n = self.rng.uniform(-a_noise, a_noise)
+            else:  # white Gaussian noise whose mean absolute value is A_noise
+                n = self.rng.normal(0.0, a_noise * math.sqrt(math.pi / 2))
+            eta = float(wrap_angle(eta + n))
         return eta, l1
 
     def sense(self, obs: Observation, state: np.ndarray) -> bool:
