@@ -14,6 +14,7 @@ only re-exports the public API.
 """
 
 from mpctrack.experiments import results
+from mpctrack.experiments.compare import compare
 from mpctrack.interfaces import Context, Decision, Observation, Planner
 from mpctrack.problem.config import FormulationError, option
 from mpctrack.problem.load import find_formulation
@@ -32,6 +33,7 @@ __all__ = [
     "Planner",
     "RunResult",
     "World",
+    "compare",
     "find_formulation",
     "formulation_from_dict",
     "load_formulation",

@@ -1,0 +1,488 @@
+"""``mpctrack compare``: every solver on the same frozen problem instances (issue 14).
+
+Every planner variant (``astar-pred``, ``nmpc-pred[solver=rti]``, a peer such as
+``do-mpc``) is built once per instance set (:mod:`mpctrack.experiments.instances`) with the
+set's horizon, δT and cost options, its predictor replaced by the frozen prediction, and
+asked ``plan(observation)`` on every instance:
+
+* ``cold`` — every solve from scratch (no stored plan, no multipliers);
+* ``warm`` (option) — along each sequence of consecutive decisions in order, each solve
+  warm-started from the planner's own previous one, as in closed loop.
+
+Per instance it records the exact J_p (eq. 5.11) of the plan's flown-model path,
+re-evaluated here from the path with the costs module (not the planner's own number),
+the NFZ violation at the plan's nodes, the time (median of ``repeats``), iterations,
+status and failure (an exception, a solver failure or a fallback).
+
+The **reference** of an instance is the least of: exhaustive enumeration of the b^N bank
+sequences for the largest b with b^N ≤ ``enum_budget`` (proven optimal for that
+discretisation), A* with the admissible reach heuristic (:func:`~mpctrack.planners.search.
+astar_search`) at the finest branching b ≤ ``astar_b_max`` whose search finishes within
+``astar_expansions`` (proven optimal for that b), the best of a multistart NLP (IPOPT
+from ``multistart`` guesses: constant banks, random sequences, the enumeration's best;
+not proven), and every solver's own result on it (so every gap is ≥ 0; the record says
+which one set the reference). gap = (J − J_ref)/(J_ref + ``gap_shift``).
+
+Results: ``DIR/solves.jsonl`` (raw, one line per solver run over a set; ``resume`` skips
+what is there), ``DIR/results.jsonl`` (one line per instance and solver, with ``planner``
+and ``gap``) and the report of :mod:`mpctrack.experiments.compare_report`.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import hashlib
+import json
+import re
+import statistics
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mpctrack.costs.thesis import depth_weights, uav_stage_cost
+from mpctrack.experiments.instances import InstanceSet, find_sets, load_set
+from mpctrack.interfaces import Context
+from mpctrack.planners.search import SearchOptions, astar_search, bank_values, reach_heuristic
+from mpctrack.problem import registry
+from mpctrack.problem.config import FormulationError, option, to_plain
+
+ARGS = "<command line>"
+PEERS = ("do-mpc", "rockit")
+STATE = ("stored", "nfz_slot_ids", "occ_slot_ids", "y", "last")  # receding-horizon memory
+
+
+@dataclass(frozen=True)
+class CompareOptions:
+    """Settings of a comparison (our choices; recorded in every result line)."""
+
+    repeats: int = option("solves per instance and mode; the time is their median", ge=1,
+                          default=3)
+    warm: bool = option("also solve warm along each sequence", default=False)
+    enum_budget: int = option("largest b^N enumerated exhaustively", ge=1, default=60000)
+    astar_b_max: int = option("finest A* branching tried for the reference", ge=2, default=15)
+    astar_expansions: int = option("A* node budget per branching for the reference", ge=1,
+                                   default=20000)
+    multistart: int = option("IPOPT starts of the multistart NLP reference (0: none)", ge=0,
+                             default=8)
+    gap_shift: float = option("s of gap = (J − J_ref)/(J_ref + s), cost units", gt=0,
+                              default=1.0)
+
+
+class FrozenPredictor:
+    """Returns the instance's frozen prediction (the same for every solver)."""
+
+    def __init__(self) -> None:
+        self.targets = np.zeros((0, 2))
+
+    def predict(self, obs: Any, times: np.ndarray) -> np.ndarray:
+        if len(times) != len(self.targets):
+            raise ValueError("horizon differs from the instance's prediction")
+        return self.targets.copy()
+
+
+# ------------------------------------------------------------------- the solvers
+def parse_label(label: str) -> tuple[str, dict[str, Any]]:
+    """``name[key=value,…]`` → (name, overrides); values are JSON, else strings."""
+    m = re.fullmatch(r"\s*([^\[\]]+?)\s*(?:\[(.*)\])?\s*", label)
+    if not m:
+        raise FormulationError(ARGS, "--planners", f"cannot read {label!r}")
+    over: dict[str, Any] = {}
+    for part in filter(None, (m.group(2) or "").split(",")):
+        if "=" not in part:
+            raise FormulationError(ARGS, "--planners", f"{label!r}: expected key=value")
+        k, v = (s.strip() for s in part.split("=", 1))
+        try:
+            over[k] = json.loads(v)
+        except json.JSONDecodeError:
+            over[k] = v
+    return m.group(1), over
+
+
+def _context(iset: InstanceSet) -> Context:
+    from mpctrack.sim.build import aircraft_of, cameras_of
+
+    form = iset.formulation
+    return Context(form, form.world, aircraft_of(form), cameras_of(form),
+                   np.random.default_rng(0), (0,))
+
+
+def make_solver(iset: InstanceSet, label: str) -> Any:
+    """The planner ``label`` posed on ``iset``'s problem (its predictor frozen)."""
+    name, over = parse_label(label)
+    if name in PEERS:
+        from mpctrack.experiments.peers import make_peer
+
+        solver = make_peer(name, iset, _context(iset), over)
+    else:
+        form = iset.formulation
+        if over:
+            form = form.override({f"planners.{name}.{k}": v for k, v in over.items()})
+        spec = form.planner_spec(name)
+        if not isinstance(spec.options, SearchOptions):
+            raise FormulationError(ARGS, "--planners", f"{label!r} has no plan(observation) "
+                                   "(predictive planners only: greedy, astar, nmpc, ltv-mpc)")
+        opts = dataclasses.replace(spec.options, horizon=iset.horizon, step_s=iset.step_s,
+                                   cost=iset.cost)
+        ctx = dataclasses.replace(_context(iset), formulation=form)
+        solver = registry.planners()[spec.kind].factory(ctx, opts)
+    solver.predictor = FrozenPredictor()
+    return solver
+
+
+def _snapshot(p: Any) -> dict[str, Any]:
+    return {a: copy.deepcopy(getattr(p, a)) for a in STATE if hasattr(p, a)}
+
+
+def _restore(p: Any, snap: dict[str, Any]) -> None:
+    for a, v in snap.items():
+        setattr(p, a, copy.deepcopy(v))
+
+
+class Evaluator:
+    """Exact J_p (eq. 5.7, 5.11) and NFZ violation of a path, from the instance data alone."""
+
+    def __init__(self, iset: InstanceSet) -> None:
+        self.iset, self.cost = iset, iset.cost
+        self.scene = iset.scene()
+        self.weights = depth_weights(iset.horizon, iset.cost.alpha)
+        cam = iset.formulation.uavs[0].camera
+        self.pan = 0.0 if cam.kind == "poor-sideways" else cam.pan
+
+    def near(self, i: int) -> Any:
+        """The obstacles that can contribute at instance ``i`` (exact: Scene.near)."""
+        from mpctrack.sim.build import aircraft_of
+
+        iset, c = self.iset, self.cost
+        reach = aircraft_of(iset.formulation)[0].speed * iset.step_s * iset.horizon
+        r_cr = self.scene.nfz_margin if c.r_cr is None else c.r_cr
+        return self.scene.near(iset.arrays["state"][i][:2], reach, iset.arrays["targets"][i],
+                               r_cr, c.r_sh, c.c1)
+
+    def stage(self, i: int) -> Any:
+        tg, scene = self.iset.arrays["targets"][i], self.near(i)
+
+        def f(states: np.ndarray, d: Any) -> np.ndarray:
+            return uav_stage_cost(states[..., 0], states[..., 1], states[..., 2], tg[d, 0],
+                                  tg[d, 1], scene, self.cost, self.pan)
+        return f
+
+    def cost_of(self, i: int, path: np.ndarray, psi: np.ndarray | None = None) -> float:
+        st = np.zeros((len(path), 3))
+        st[:, :2] = path
+        if psi is not None:
+            st[:, 2] = psi
+        return float(self.stage(i)(st, np.arange(len(path))) @ self.weights)
+
+    def violation(self, path: np.ndarray) -> float:
+        clear = self.iset.formulation.world.nfz_clearance(np.asarray(path, float))
+        return float(max(0.0, -float(np.min(clear)))) if np.size(clear) else 0.0
+
+
+def _solve_once(solver: Any, obs: Any, ev: Evaluator, i: int) -> tuple[dict[str, Any], float]:
+    t0 = time.perf_counter()
+    try:
+        plan = solver.plan(obs)
+    except Exception as err:  # noqa: BLE001 - a solver fault is a counted failure
+        ms = (time.perf_counter() - t0) * 1e3
+        return {"cost": None, "failure": True, "status": f"exception:{type(err).__name__}",
+                "error": str(err)[:200]}, ms
+    ms = (time.perf_counter() - t0) * 1e3
+    info = plan.info
+    w_f = ev.cost.w_f > 0
+    cost = float(plan.cost) if w_f else ev.cost_of(i, plan.path)
+    fail = bool(info.get("solver_failures", 0) or info.get("fallbacks", 0))
+    return {"cost": cost, "planner_cost": float(plan.cost), "nfz_violation_m":
+            ev.violation(plan.path), "iterations": info.get("iterations"),
+            "status": str(info.get("status", "ok")), "failure": fail}, ms
+
+
+def run_solver(iset: InstanceSet, label: str, mode: str, opts: CompareOptions
+               ) -> list[dict[str, Any]]:
+    """Solve every instance of ``iset`` with ``label`` in ``mode`` (cold | warm)."""
+    solver = make_solver(iset, label)
+    ev = Evaluator(iset)
+    fresh = _snapshot(solver)
+    a = iset.arrays
+    order = np.lexsort((a["step"], a["sequence"]))
+    out, prev_seq = [], None
+    for i in order.tolist():
+        if mode == "cold" or a["sequence"][i] != prev_seq:
+            _restore(solver, fresh)
+        prev_seq = a["sequence"][i]
+        before = _snapshot(solver)
+        solver.predictor.targets = a["targets"][i]
+        obs = iset.observation(i)
+        times = []
+        for r in range(opts.repeats):
+            if r:
+                _restore(solver, before)
+            rec, ms = _solve_once(solver, obs, ev, i)
+            times.append(ms)
+        out.append({"instance": i, "sequence": int(a["sequence"][i]), "step": int(a["step"][i]),
+                    **rec, "time_ms": statistics.median(times)})
+    return out
+
+
+# ------------------------------------------------------------------- references
+def _enumerate(iset: InstanceSet, ev: Evaluator, i: int, b: int) -> tuple[float, np.ndarray]:
+    """Least J_p over all b^N bank sequences, expanded level by level: (J, banks)."""
+    from mpctrack.sim.build import aircraft_of
+
+    ac = aircraft_of(iset.formulation)[0]
+    banks = bank_values(ac.bank_max, b)
+    n, stage = iset.horizon, ev.stage(i)
+    states = iset.arrays["state"][i][None].copy()
+    g = np.zeros(1)
+    for d in range(n):
+        states = ac.step_array(np.repeat(states, b, axis=0), np.tile(banks, len(g)),
+                               iset.step_s)
+        g = np.repeat(g, b) + ev.weights[d] * stage(states, d)
+    k = int(np.argmin(g))
+    seq = [(k // b ** (n - 1 - d)) % b for d in range(n)]
+    return float(g[k]), banks[np.asarray(seq)]
+
+
+def zero_cost_share(set_dir: str | Path, enum_budget: int = 60000) -> float:
+    """Share of a set's instances whose enumerated optimum (largest b with b^N ≤
+    ``enum_budget``) has J_p = 0; written into the set's manifest as ``zero_cost_share``."""
+    iset = load_set(set_dir)
+    ev = Evaluator(iset)
+    b = max(b for b in range(1, 64) if b ** iset.horizon <= enum_budget or b == 1)
+    share = float(np.mean([_enumerate(iset, ev, i, b)[0] <= 1e-9 for i in range(iset.n)]))
+    man = dict(iset.manifest, zero_cost_share=share)
+    (Path(set_dir) / "manifest.json").write_text(json.dumps(man, indent=1, sort_keys=True)
+                                                 + "\n")
+    return share
+
+
+def reference(iset: InstanceSet, opts: CompareOptions) -> list[dict[str, Any]]:
+    """The certified references of every instance of ``iset`` (module docstring)."""
+    from mpctrack.planners.mpc.nmpc import NMPC, NMPCOptions
+    from mpctrack.sim.build import aircraft_of
+
+    ev = Evaluator(iset)
+    ac = aircraft_of(iset.formulation)[0]
+    n, dT = iset.horizon, iset.step_s
+    b_enum = max(b for b in range(1, 64) if b ** n <= opts.enum_budget or b == 1)
+    nlp = None
+    if opts.multistart:
+        nlp = NMPC(_context(iset), NMPCOptions(horizon=n, step_s=dT, cost=iset.cost,
+                                               warm_start=False, greedy_init=False,
+                                               max_iter=300))
+        nlp.predictor = FrozenPredictor()
+    out = []
+    for i in range(iset.n):
+        rec: dict[str, Any] = {"instance": i}
+        t0 = time.perf_counter()
+        j_enum, u_enum = _enumerate(iset, ev, i, b_enum)
+        rec.update(enum_b=b_enum, enum=j_enum, enum_ms=(time.perf_counter() - t0) * 1e3)
+        state, targets = iset.arrays["state"][i], iset.arrays["targets"][i]
+        h = reach_heuristic(iset.cost, ev.near(i), targets, ev.weights, ac.speed * dT)
+        rec.update(astar_b=None, astar=None)
+        t0 = time.perf_counter()
+        stage = ev.stage(i)
+        for b in range(b_enum + 1, opts.astar_b_max + 1):
+            _, _, j, _, status = astar_search(ac, state, bank_values(ac.bank_max, b), n, dT,
+                                              stage, ev.weights, h,
+                                              opts.astar_expansions, batch=16)
+            if status != "optimal":
+                break
+            rec.update(astar_b=b, astar=float(j))
+        rec["astar_ms"] = (time.perf_counter() - t0) * 1e3
+        rec["multistart"] = None
+        if nlp is not None:
+            rec["multistart"] = _multistart(nlp, iset, ev, i, u_enum, opts.multistart)
+        out.append(rec)
+    return out
+
+
+def _multistart(nlp: Any, iset: InstanceSet, ev: Evaluator, i: int, u_best: np.ndarray,
+                starts: int) -> float | None:
+    """Best exact J_p of IPOPT from ``starts`` guesses (NFZ-feasible results only)."""
+    rng = np.random.default_rng(i)
+    bmax = nlp.ac.bank_max
+    guesses = [u_best] + [np.full(iset.horizon, v) for v in np.linspace(-bmax, bmax, 5)]
+    guesses += [rng.uniform(-bmax, bmax, iset.horizon) for _ in range(max(0, starts - 6))]
+    nlp.predictor.targets = iset.arrays["targets"][i]
+    obs = iset.observation(i)
+    best = None
+    for u0 in guesses[:starts]:
+        nlp.stored = None
+        step = nlp.prepare(obs)
+        step.guess_u, step.guess_x = nlp.rollout(step.state, u0)
+        step.duals, step.init = None, "multistart"
+        try:
+            ok, u, _, _ = nlp.solve(step)
+        except Exception:  # noqa: BLE001 - a failed start is just not counted
+            continue
+        if not ok or not np.all(np.isfinite(u)):
+            continue
+        _, xs = nlp.rollout(step.state, u)
+        if ev.violation(xs[1:, :2]) > 0:
+            continue
+        j = ev.cost_of(i, xs[1:, :2], xs[1:, 2])
+        best = j if best is None else min(best, j)
+    return best
+
+
+# --------------------------------------------------------------------- running
+@dataclass(frozen=True)
+class Task:
+    """One unit of work: a set, and a solver label in a mode (or the reference)."""
+
+    set_dir: str
+    label: str  # "<reference>" or a planner label
+    mode: str  # cold | warm | ref
+    opts: CompareOptions
+
+    def key(self, set_key: str) -> str:
+        ident = [set_key, self.label, self.mode, to_plain(self.opts)]
+        return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:20]
+
+
+REFERENCE = "<reference>"
+
+
+def run_task(task: Task) -> dict[str, Any]:
+    """Execute one task (in a worker); returns one raw line for ``solves.jsonl``."""
+    iset = load_set(task.set_dir)
+    t0 = time.perf_counter()
+    if task.mode == "ref":
+        rows = reference(iset, task.opts)
+    else:
+        rows = run_solver(iset, task.label, task.mode, task.opts)
+    return {"key": task.key(iset.key), "set": iset.name, "set_dir": task.set_dir,
+            "set_key": iset.key, "cost_variant": iset.manifest["cost_variant"],
+            "planner": task.label, "mode": task.mode, "options": to_plain(task.opts),
+            "wall_s": time.perf_counter() - t0, "rows": rows}
+
+
+def _execute(tasks: Sequence[Task], executor: str, workers: int, scheduler: str | None
+             ) -> Any:
+    """Yield (task, line | exception) as tasks finish; the executors of ``bench``."""
+    if executor == "serial" or workers <= 1 or len(tasks) <= 1:
+        for t in tasks:
+            try:
+                yield t, run_task(t)
+            except FormulationError:
+                raise
+            except Exception as err:  # noqa: BLE001 - reported and counted
+                yield t, err
+        return
+    if executor == "dask":
+        from dask.distributed import Client, LocalCluster, as_completed
+
+        cluster = (LocalCluster(n_workers=workers, threads_per_worker=1,
+                                dashboard_address=None) if scheduler in (None, "local")
+                   else None)
+        client = Client(cluster if cluster is not None else scheduler)
+        try:
+            futs = {client.submit(run_task, t, pure=False): t for t in tasks}
+            for fut in as_completed(list(futs)):
+                try:
+                    yield futs[fut], fut.result()
+                except Exception as err:  # noqa: BLE001
+                    yield futs[fut], err
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        return
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+        pending = {pool.submit(run_task, t): t for t in tasks}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                t = pending.pop(fut)
+                try:
+                    yield t, fut.result()
+                except Exception as err:  # noqa: BLE001
+                    yield t, err
+
+
+def compare(instances: str | Path | Sequence[str | Path], planners: Sequence[str],
+            out: str | Path | None = None, opts: CompareOptions = CompareOptions(),
+            executor: str = "serial", workers: int = 2, scheduler: str | None = None,
+            resume: bool = False, progress: bool = False, figures: bool = True) -> Any:
+    """Solve every instance set with every planner; returns the per-instance DataFrame
+    (columns ``set``, ``cost_variant``, ``instance``, ``planner``, ``mode``, ``cost``,
+    ``ref``, ``ref_source``, ``ref_proven_b``, ``gap``, ``time_ms``, ``failure``, …) and,
+    with ``out``, writes results.jsonl, solves.jsonl and report.md/.html there."""
+    import sys
+
+    import pandas as pd
+
+    from mpctrack.experiments import compare_report
+    from mpctrack.experiments.results import iter_records
+
+    paths = [instances] if isinstance(instances, str | Path) else list(instances)
+    sets = [load_set(p) for p in find_sets([str(p) for p in paths])]
+    from mpctrack.experiments.peers import unavailable
+
+    kept = []
+    for label in planners:
+        name, _ = parse_label(label)
+        why = unavailable(name) if name in PEERS else None
+        if why:  # a peer that cannot run here: one line, and the others go on
+            print(f"mpctrack: skipping {label}: {why}", file=sys.stderr)
+            continue
+        kept.append(label)
+        for iset in sets:  # fail on a bad label before any work
+            if name not in PEERS:
+                iset.formulation.planner_spec(name)
+    planners = kept
+    modes = ["cold"] + (["warm"] if opts.warm else [])
+    tasks = [Task(str(s.path), REFERENCE, "ref", opts) for s in sets]
+    tasks += [Task(str(s.path), lab, m, opts) for s in sets for lab in planners for m in modes]
+    keys = {t: t.key(s.key) for s in sets for t in tasks if t.set_dir == str(s.path)}
+    lines: list[dict[str, Any]] = []
+    if out is not None:
+        Path(out).mkdir(parents=True, exist_ok=True)
+        solves = Path(out) / "solves.jsonl"
+        if resume and solves.exists():
+            have = {r["key"]: r for r in iter_records(solves)}
+            lines = [have[keys[t]] for t in tasks if keys[t] in have]
+            tasks = [t for t in tasks if keys[t] not in have]
+    failures = []
+    for task, res in _execute(tasks, executor, workers, scheduler):
+        if isinstance(res, Exception):
+            failures.append((task, f"{type(res).__name__}: {res}"))
+            if progress:
+                print(f"[compare] {task.label} failed: {res}", file=sys.stderr)
+            continue
+        lines.append(res)
+        if out is not None:
+            _append(Path(out) / "solves.jsonl", res)
+        if progress:
+            print(f"[compare] {res['set']} · {res['planner']} · {res['mode']}: "
+                  f"{res['wall_s']:.1f} s", file=sys.stderr, flush=True)
+    df = pd.DataFrame(compare_report.gaps(lines, opts.gap_shift))
+    if out is not None:
+        compare_report.write(df, Path(out), failures, figures)
+    return df
+
+
+def _append(path: Path, line: dict[str, Any]) -> None:
+    import os
+
+    from mpctrack.experiments.results import _clean
+
+    data = (json.dumps(_clean(line), sort_keys=True, allow_nan=False) + "\n").encode()
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, data)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+__all__ = ["CompareOptions", "Evaluator", "compare", "make_solver", "parse_label", "reference",
+           "run_solver", "zero_cost_share"]

@@ -1,0 +1,138 @@
+"""``mpctrack compare`` (issue 14): solvers on identical instances, certified references."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import mpctrack
+from mpctrack.experiments.compare import CompareOptions, Evaluator, _enumerate, compare
+from mpctrack.experiments.compare_report import profiles
+from mpctrack.experiments.instances import InstanceOptions, build_set, load_set
+from mpctrack.planners.search import bank_values
+from mpctrack.sim.build import aircraft_of, load_formulation
+
+# A* b = 3 over N = 4 steps, and greedy, on the very simple road world (extends the shipped one)
+TOML = """
+extends = "ch5-road-simple"
+name = "tiny-compare"
+[planners.a3]
+kind = "astar"
+horizon = 4
+step_s = 2.0
+branching = 3
+predictor = "road-midpoint"
+cost = { w_e = 1.0, w_o = 10.0, w_sh = 1.0, r_min = 20.0, r_max = 120.0, eps = 10.0 }
+[planners.g5]
+kind = "greedy"
+horizon = 4
+step_s = 2.0
+bank_values = 5
+predictor = "road-midpoint"
+cost = { w_e = 1.0, w_o = 10.0, w_sh = 1.0, r_min = 20.0, r_max = 120.0, eps = 10.0 }
+[planners.ltv]
+kind = "ltv-mpc"
+horizon = 4
+step_s = 2.0
+predictor = "road-midpoint"
+cost = { w_e = 1.0, w_o = 10.0, w_sh = 1.0, r_min = 20.0, r_max = 120.0, eps = 10.0 }
+"""
+# the reference: enumeration at b = 3 exactly (3^4 = 81 ≤ 81 < 4^4), no other reference
+EXACT = CompareOptions(repeats=1, enum_budget=81, astar_b_max=3, multistart=0)
+
+
+@pytest.fixture(scope="module")
+def sets(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("cmp")
+    (root / "tiny.toml").write_text(TOML)
+    form = load_formulation(root / "tiny.toml")
+    return {d.name: d for d in build_set(form, "a3", root / "sets",
+                                         InstanceOptions(count=6, sequences=2, duration=20.0))}
+
+
+def _brute_force(set_dir: Path, i: int) -> float:
+    """Least J_p over the 81 bank sequences, each rolled out on its own (independent of
+    compare's level-by-level enumeration)."""
+    iset = load_set(set_dir)
+    ev = Evaluator(iset)
+    ac = aircraft_of(iset.formulation)[0]
+    banks = bank_values(ac.bank_max, 3)
+    best = np.inf
+    for seq in itertools.product(range(3), repeat=4):
+        s = iset.arrays["state"][i].copy()
+        states = []
+        for k in seq:
+            s = ac.step_array(s, banks[k], iset.step_s)
+            states.append(s)
+        st = np.array(states)
+        best = min(best, ev.cost_of(i, st[:, :2], st[:, 2]))
+    return best
+
+
+@pytest.mark.parametrize("cost", ["thesis", "nonflat"])
+def test_astar_b3_n4_has_gap_zero_against_enumeration(sets: dict[str, Path], cost: str,
+                                                      tmp_path: Path) -> None:
+    df = compare(sets[cost], ["a3"], tmp_path, EXACT, figures=False)
+    assert (df["ref_source"] == "enum(b=3)").all()
+    assert (df["gap"] == 0).all()
+    np.testing.assert_allclose(df["cost"], df["ref"], rtol=0, atol=1e-9)
+    for i in (0, 3):
+        assert df.loc[df["instance"] == i, "ref"].iloc[0] == pytest.approx(
+            _brute_force(sets[cost], i), abs=1e-9)
+    if cost == "nonflat":  # the non-flat variant is never zero here (the thesis's often is)
+        assert (df["ref"] > 1e-6).all()
+
+
+def test_enumeration_matches_brute_force_beyond_a_star(sets: dict[str, Path]) -> None:
+    iset = load_set(sets["nonflat"])
+    j, banks = _enumerate(iset, Evaluator(iset), 2, 3)
+    assert j == pytest.approx(_brute_force(sets["nonflat"], 2), abs=1e-9)
+    assert len(banks) == 4
+
+
+def test_gaps_nonnegative_and_outputs(sets: dict[str, Path], tmp_path: Path) -> None:
+    opts = CompareOptions(repeats=1, warm=True, enum_budget=81, astar_b_max=5, multistart=2)
+    df = mpctrack.compare([sets["nonflat"]], ["g5", "a3", "ltv"], tmp_path, opts)
+    assert set(df["mode"]) == {"cold", "warm"} and len(df) == 6 * 3 * 2
+    assert (df["gap"] >= 0).all() and (df["ref"] <= df["cost"] + 1e-12).all()
+    # the cost is re-evaluated from the path: the planners' own numbers agree
+    np.testing.assert_allclose(df["cost"], df["planner_cost"], rtol=1e-9, atol=1e-9)
+    # greedy's 5 constant banks are in A*'s b = 5 tree, so the b = 5 reference beats greedy
+    g = df[df["planner"] == "g5"]
+    assert (g["ref"] <= g["cost"]).all()
+    lines = [json.loads(x) for x in (tmp_path / "results.jsonl").read_text().splitlines()]
+    assert len(lines) == len(df) and all("planner" in x and "gap" in x for x in lines)
+    report = (tmp_path / "report.md").read_text()
+    assert "profile-time-nonflat.png" in report and "profile-gap-nonflat.png" in report
+    assert (tmp_path / "profile-time-nonflat.png").stat().st_size > 1000
+    assert (tmp_path / "report.html").exists()
+    # --resume: nothing is solved again, the same table comes back
+    before = (tmp_path / "solves.jsonl").read_text()
+    again = compare([sets["nonflat"]], ["g5", "a3", "ltv"], tmp_path, opts, resume=True,
+                    figures=False)
+    assert (tmp_path / "solves.jsonl").read_text() == before
+    pd.testing.assert_frame_equal(again.sort_values(list(again.columns[:8])).reset_index(
+        drop=True), df.sort_values(list(df.columns[:8])).reset_index(drop=True))
+
+
+def test_performance_profile_by_hand() -> None:
+    """Two solvers, three instances: ρ from the definition (Dolan & Moré 2002)."""
+    rows = []
+    for inst, (ta, tb, ga, gb) in enumerate([(1.0, 2.0, 0, 0), (4.0, 1.0, 0, 0.5),
+                                             (3.0, 3.0, 0.005, 0)]):
+        for s, t, g in (("a", ta, ga), ("b", tb, gb)):
+            rows.append({"cost_variant": "x", "set_key": "k", "instance": inst, "planner": s,
+                         "mode": "cold", "time_ms": t, "gap": g, "failure": False})
+    prof = profiles(pd.DataFrame(rows), np.array([1.0, 2.0, 4.0]), np.array([1.0, 1.5]))
+    tau, rho = prof["x"]["time"]
+    # a: ratios 1, 1 (b is not within 1 % on instance 1), 1 → all at τ = 1
+    np.testing.assert_allclose(rho["a"], [1, 1, 1])
+    # b: ratios 2, ∞, 1
+    np.testing.assert_allclose(rho["b"], [1 / 3, 2 / 3, 2 / 3])
+    _, rho_g = prof["x"]["gap"]
+    np.testing.assert_allclose(rho_g["b"], [2 / 3, 1])
