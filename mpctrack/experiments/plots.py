@@ -135,7 +135,7 @@ def score_vs_decision_time(records: list[dict[str, Any]], path: str | Path,
                            metric: str = "score") -> Path:
     """Each planner's mean ``metric`` (± 95% CI over seeds) against its median decision
     time — what a solver comparison wants to see. One panel per formulation."""
-    from mpctrack.experiments.report import mean_ci
+    from mpctrack.experiments.report import METRIC_RANGE, mean_ci
     from mpctrack.experiments.results import group
 
     by_form = group(records, "formulation")
@@ -149,11 +149,19 @@ def score_vs_decision_time(records: list[dict[str, Any]], path: str | Path,
         for j, ((planner,), prs) in enumerate(sorted(group(recs, "planner").items())):
             y, yh, _ = mean_ci(r["metrics"].get(metric) for r in prs)
             x, xh, _ = mean_ci(r["metrics"].get("decision_ms_median") for r in prs)
-            ax.errorbar([max(x, 1e-3)], [y], yerr=[[0 if np.isnan(yh) else yh]],
+            yh = 0.0 if np.isnan(yh) else yh
+            lo, hi = METRIC_RANGE.get(metric, (None, None))  # the interval, clipped
+            below = yh if lo is None else max(0.0, min(yh, y - lo))
+            above = yh if hi is None else max(0.0, min(yh, hi - y))
+            ax.errorbar([max(x, 1e-3)], [y], yerr=[[below], [above]],
                         fmt=markers[j % len(markers)], color=colours[j % len(colours)],
                         capsize=3, label=planner)
         ax.set_xscale("log")
-        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        plain = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}")
+        ax.xaxis.set_major_formatter(plain)  # tick labels at every decade ...
+        ax.xaxis.set_minor_locator(matplotlib.ticker.LogLocator(subs=(2.0, 5.0)))
+        ax.xaxis.set_minor_formatter(plain)  # ... and at 2 and 5 between them
+        ax.tick_params(axis="x", which="minor", labelsize=7)
         ax.set_xlabel("median decision time (ms)")
         ax.set_ylabel(f"{metric} (mean ± 95% CI)")
         ax.set_title(form, fontsize=9)

@@ -24,6 +24,9 @@ METRICS: dict[str, tuple[str, str, bool | None]] = {
     "lost_pct": ("T_lost %", "1f", True),
     "flags": ("flags", "1f", True),
     "thesis_flags": ("flags, every obstacle", "1f", True),
+    "leader_lost_s": ("UAV I's own loss (s)", "1f", True),
+    "partner_only_s": ("seen by a partner only (s)", "1f", False),
+    "partner_nearest_pct": ("partner nearer the target (%)", "1f", None),
     "nfz_incursions": ("NFZ incursions", "1f", True),
     "min_nfz_clearance_m": ("min NFZ clearance (m)", "1f", None),
     "decision_ms_median": ("decide ms (median)", "2f", True),
@@ -33,6 +36,59 @@ METRICS: dict[str, tuple[str, str, bool | None]] = {
     "fallbacks": ("fallbacks", "0f", True),
     "safety_overrides": ("guard overrides", "0f", True),
 }
+
+# metric → (unit, direction) as printed by `mpctrack run` (docs/conventions.md)
+CONVENTIONS: dict[str, tuple[str, str]] = {
+    "visibility_ratio": ("%", "higher is better"),
+    "vis_loss_s": ("s", "lower is better"),
+    "score": ("", "lower is better"),
+    "flags": ("", "lower is better"),
+    "nfz_incursions": ("", "must be 0"),
+    "min_nfz_clearance_m": ("m", "higher is safer; < 0 inside a NFZ"),
+    "decision_ms_median": ("ms", "lower is faster"),
+    "decision_ms_p95": ("ms", "lower is faster"),
+    "realtime_factor": ("×", "higher is faster"),
+    "solver_failures": ("", "lower is better"),
+    "fallbacks": ("", "lower is better"),
+    "safety_overrides": ("", "NFZ guard corrections; fewer is better"),
+}
+
+RUN_METRICS = ("visibility_ratio", "vis_loss_s", "score", "flags", "nfz_incursions",
+               "min_nfz_clearance_m", "decision_ms_median", "decision_ms_p95",
+               "realtime_factor", "solver_failures", "fallbacks", "safety_overrides")
+
+
+def metric_line(metric: str, value: Any) -> str:
+    """``name  value unit  (direction)`` for one run's metric, rounded to what the
+    metric can resolve (percent to 0.1, seconds and metres to 0.1, ms to 0.01)."""
+    unit, direction = CONVENTIONS.get(metric, ("", ""))
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        text = "–" + (" (no NFZ)" if metric == "min_nfz_clearance_m" else "")
+    elif isinstance(value, int | np.integer) and not isinstance(value, bool):
+        text = str(int(value))  # a count of one run
+    else:
+        text = fmt(metric, float(value))
+        if unit and unit != "%":
+            text += f" {unit}" if unit != "×" else "×"
+    return f"{metric:<22} {text:<14} {direction}".rstrip()
+
+
+# what makes two runs of one (formulation, planner) different samples: never pooled
+SAMPLE_KEYS = ("duration_s", "formulation_hash")
+
+
+def arrow(metric: str) -> str:
+    """``↓`` lower is better, ``↑`` higher is better, ``""`` neither (docs/conventions.md)."""
+    lower = METRICS.get(metric, ("", "", None))[2]
+    return "" if lower is None else ("↓" if lower else "↑")
+
+
+# a metric's range: intervals are clipped to it (None: unbounded on that side)
+METRIC_RANGE: dict[str, tuple[float | None, float | None]] = {
+    "visibility_ratio": (0.0, 1.0), "vis_loss_s": (0.0, None), "score": (0.0, None),
+    "score_thesis_flags": (0.0, None), "flags": (0.0, None), "thesis_flags": (0.0, None),
+    "lost_pct": (0.0, 100.0), "leader_lost_s": (0.0, None), "partner_only_s": (0.0, None),
+    "partner_nearest_pct": (0.0, 100.0)}
 
 BENCH_METRICS = ("visibility_ratio", "vis_loss_s", "score", "nfz_incursions",
                  "min_nfz_clearance_m", "decision_ms_median", "decision_ms_p95",
@@ -67,11 +123,14 @@ def fmt(metric: str, value: float | None, half: float | None = None) -> str:
     return text
 
 
-def summarize(records: Iterable[dict[str, Any]], metrics: Sequence[str] = BENCH_METRICS
-              ) -> dict[tuple[str, str], dict[str, tuple[float, float, int]]]:
-    """``{(formulation, planner): {metric: (mean, half, n)}}``."""
+def summarize(records: Iterable[dict[str, Any]], metrics: Sequence[str] = BENCH_METRICS,
+              by: Sequence[str] = ("formulation", "planner")
+              ) -> dict[tuple, dict[str, tuple[float, float, int]]]:
+    """``{(formulation, planner): {metric: (mean, half, n)}}`` (keys: the ``by`` fields).
+    Callers that may hold runs of several durations or formulation versions group by
+    ``SAMPLE_KEYS`` too (as :func:`bench_report` does), so that no cell pools them."""
     out = {}
-    for key, recs in group(records, "formulation", "planner").items():
+    for key, recs in group(records, *by).items():
         out[key] = {m: mean_ci(r["metrics"].get(m) for r in recs) for m in metrics}
     return out
 
@@ -83,19 +142,29 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
 
 def bench_report(records: Sequence[dict[str, Any]], title: str = "mpctrack bench") -> str:
-    """Per formulation, one row per planner: mean ± 95% CI of each metric."""
-    summary = summarize(records)
+    """Per formulation, one row per planner: mean ± 95% CI of each metric. Runs of
+    different durations or formulation contents (``formulation_hash``) are never pooled:
+    each such sample gets its own section."""
+    summary = summarize(records, by=("formulation", *SAMPLE_KEYS, "planner"))
+    samples = sorted({k[:3] for k in summary}, key=lambda k: (str(k[0]), k[1] or 0, str(k[2])))
+    versions: dict[str, set] = {}
+    for form, _, digest in samples:
+        versions.setdefault(form, set()).add(digest)
     parts = [f"# {title}", ""]
-    for form in sorted({f for f, _ in summary}):
-        parts += [f"## {form}", ""]
+    for form, duration, digest in samples:
+        head = f"## {form}" + (f" · {duration:g} s" if duration is not None else "")
+        if len(versions[form]) > 1:
+            head += f" · formulation {str(digest)[:10]}"
+        parts += [head, ""]
         rows = []
-        for (f, planner), stats_ in sorted(summary.items()):
-            if f != form:
+        for (f, d, h, planner), stats_ in sorted(summary.items(), key=lambda kv: str(kv[0])):
+            if (f, d, h) != (form, duration, digest):
                 continue
             n = max(s[2] for s in stats_.values())
             rows.append([planner, str(n)] + [fmt(m, *stats_[m][:2]) for m in BENCH_METRICS])
-        parts.append(markdown_table(["planner", "seeds"] + [METRICS[m][0] for m in BENCH_METRICS],
-                                    rows))
+        header = ["planner", "seeds"] + [f"{METRICS[m][0]} {arrow(m)}".rstrip()
+                                         for m in BENCH_METRICS]
+        parts.append(markdown_table(header, rows))
         parts.append("")
     return "\n".join(parts)
 

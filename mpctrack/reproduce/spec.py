@@ -101,13 +101,6 @@ def _thesis_order(name: str) -> list[tuple[int, int | str]]:
 
 # --------------------------------------------------------------------------- running
 
-# a metric's range: its interval is clipped to it (None: unbounded on that side)
-METRIC_RANGE: dict[str, tuple[float | None, float | None]] = {
-    "visibility_ratio": (0.0, 1.0), "vis_loss_s": (0.0, None), "score": (0.0, None),
-    "score_thesis_flags": (0.0, None), "flags": (0.0, None), "thesis_flags": (0.0, None),
-    "lost_pct": (0.0, 100.0)}
-
-
 class Samples(Mapping[tuple[str, str], Mapping[str, float]]):
     """What a check reads: ``samples[(row, col)][metric]`` is the cell's mean over its
     seeds (as before), :meth:`values` the per-seed values and :meth:`paired` the paired
@@ -203,10 +196,22 @@ def table_jobs(spec: TableSpec, quick: bool, n_seeds: int | None = None) -> list
     return list(dict.fromkeys(jobs))
 
 
+def table_records(spec: TableSpec, records: Sequence[dict[str, Any]], quick: bool,
+                  n_seeds: int | None = None) -> list[dict[str, Any]]:
+    """The records of this table's own runs: those whose key (formulation content hash,
+    planner, options, seed, duration: the ``--resume`` key) is one of the table's jobs.
+    A cell never pools another table's duration or an older formulation's runs."""
+    from mpctrack.experiments.results import run_key
+    from mpctrack.experiments.sweep import job_key
+
+    keys = {job_key(j) for j in table_jobs(spec, quick, n_seeds)}
+    return [r for r in records if (r.get("key") or run_key(r)) in keys]
+
+
 def _fmt_clipped(metric: str, mean: float, half: float) -> str:
     """``mean ± half``, or ``mean [low, high]`` where the interval leaves the metric's
     range and is clipped to it."""
-    from mpctrack.experiments.report import fmt
+    from mpctrack.experiments.report import METRIC_RANGE, fmt
     from mpctrack.reproduce.stats import clip_interval
 
     lo_b, hi_b = METRIC_RANGE.get(metric, (None, None))
@@ -360,13 +365,14 @@ def run_tables(names: Sequence[str], quick: bool, out_dir: Any, executor: str = 
     out = Path(out_dir)
     parts = ["# mpctrack reproduce" + (" (quick)" if quick else ""), ""]
     for spec in specs:
-        parts.append(render_table(spec, records, quick, seeds))
+        mine = table_records(spec, records, quick, seeds)
+        parts.append(render_table(spec, mine, quick, seeds))
         if figures:
-            paths: list[Any] = [(_metric_vs_time(spec, records, out),
+            paths: list[Any] = [(_metric_vs_time(spec, mine, out),
                                  f"{spec.metrics[0]} (mean ± 95% CI over this table's seeds) "
                                  "against median decision time, log axis")]
             if spec.result_figures is not None:
-                paths += spec.result_figures(Samples(spec, records), out)
+                paths += spec.result_figures(Samples(spec, mine), out)
             paths += spec.figures(out, quick) if spec.figures is not None else []
             for item in paths:
                 path, caption = item if isinstance(item, tuple) else (item, "")

@@ -81,7 +81,7 @@ def paired_verdict(ours: Sequence[float], theirs: Sequence[float],
     if n == 0:
         return Verdict(UNCLEAR, math.nan, math.nan, math.nan, 0, math.nan, "no data")
     mean = float(d.mean())
-    if (n >= 2 or deterministic) and np.all(d == d[0]):
+    if (n >= 2 or deterministic) and np.allclose(d, d[0], rtol=1e-9, atol=1e-12):
         symbol = HOLDS if mean > 0 else REVERSED if mean < 0 else UNCLEAR
         return Verdict(symbol, mean, mean, mean, n, 0.0 if mean else 1.0,
                        "exact (deterministic runs)" if deterministic else
