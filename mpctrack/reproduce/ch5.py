@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from mpctrack.reproduce.solvers import derive_with
 from mpctrack.reproduce.spec import Cell, Samples, TableSpec, paired_check, register_table
 from mpctrack.reproduce.stats import Verdict, paired_verdict, weakest
 
@@ -181,6 +182,12 @@ for _row, _v in ((OFF_PRED, "pred"), (OFF_NONE, "none")):
         _t51_cells[(_row, _c)] = Cell("ch5-offroad", f"{KIND[_c]}-{_v}",
                                       _thesis_pair(THESIS["simple"][_row], _c))
 
+def _solvers(world: str, *extra: tuple[str, str, str]) -> Any:
+    """The "solvers on identical instances" section (reproduce/solvers.py) of a table."""
+    rows = tuple((r, WORLDS[world], ROAD_VARIANT[r]) for r in ROAD_ROWS) + extra
+    return derive_with(rows, RUNS["quick_duration"])
+
+
 register_table(TableSpec(
     name="table-5.1",
     title="very simple road network, and the off-road evader",
@@ -199,6 +206,7 @@ register_table(TableSpec(
            "thesis's rational-player assumption). " + DEAD_RECKONING_NOTE + " "
            + BIMODAL_NOTE),
     figures=_fig_5_15,
+    derive=_solvers("simple", (OFF_PRED, "ch5-offroad", "pred"), (OFF_NONE, "ch5-offroad", "none")),
     **RUNS,
 ))
 
@@ -211,6 +219,7 @@ register_table(TableSpec(
     columns=COLUMNS,
     cells=_road_cells("medium"),
     checks=_road_checks((PRED, NONE)),
+    derive=_solvers("medium"),
     notes=("ch5-road-medium: every node of the 9 × 9 grid kept (~115 bifurcations and "
            "~195 obstacles met per hour, measured). " + DEAD_RECKONING_NOTE + " "
            + BIMODAL_NOTE),
@@ -226,6 +235,7 @@ register_table(TableSpec(
     columns=COLUMNS,
     cells=_road_cells("complex"),
     checks=_road_checks((PRED, NONE)),
+    derive=_solvers("complex"),
     notes=("ch5-road-complex: the medium network with more domes (~115 bifurcations and "
            "~300 obstacles met per hour, measured). " + DEAD_RECKONING_NOTE + " "
            + BIMODAL_NOTE),
