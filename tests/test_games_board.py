@@ -426,28 +426,48 @@ def test_evader_hides_from_a_still_observer():
 
 # ------------------------------------------------------------------------------ tables
 
-def test_ch6_tables_name_real_cells_and_checks_read_means():
-    from mpctrack.reproduce.spec import tables
+def test_ch6_tables_name_real_cells_and_checks_decide_by_paired_seeds():
+    from mpctrack.reproduce.ch6 import VARIANT, fallback_shares
+    from mpctrack.reproduce.spec import Samples, tables
 
     specs = {n: s for n, s in tables().items() if n in
              ("table-6.1", "table-6.2", "table-6.3", "table-6.4")}
     assert len(specs) == 4
     for spec in specs.values():
-        means = {}
-        for key, cell in spec.cells.items():
+        records = []
+        for n, cell in enumerate(spec.cells.values()):
             form = mpctrack.load_formulation(find_formulation(cell.formulation))
             assert form.name == cell.formulation
             form.planner_spec(cell.planner)  # the variant exists
             for metric, value in cell.thesis.items():
                 assert metric in spec.metrics
                 assert 0 <= value <= (1 if metric == "visibility_ratio" else 450)
-            means[key] = {"visibility_ratio": 0.5, "vis_loss_s": 10.0}
+            for seed in range(4):  # cell n better than cell n-1 by 1 point on every seed
+                records.append({"formulation": cell.formulation, "planner": cell.planner,
+                                "seed": seed, "statuses": {"nash": 3, "nash-fallback-x": 1},
+                                "metrics": {"visibility_ratio": 0.5 + 0.01 * n + 0.001 * seed,
+                                            "vis_loss_s": 10.0 - n}})
+        samples = Samples(spec, records)
         for check in spec.checks:
-            statement, held = check(means)
-            assert isinstance(statement, str) and held in (True, False)
+            statement, verdict = check(samples)
+            assert isinstance(statement, str) and verdict.symbol in "✔✘"
+            assert verdict.method.startswith("exact")  # equal paired differences
+        if spec.derive is not None:
+            assert "Ranking" in spec.derive(samples)
+        if "table-6.4" != spec.name:
+            assert (VARIANT, "Nash") in spec.cells
+            assert "25% of 16" in fallback_shares(spec, samples.statuses)
     t61 = specs["table-6.1"]
     assert t61.cells[("low density", "Nash")].thesis == {"visibility_ratio": 0.96,
                                                         "vis_loss_s": 15}
+    # Nash 10 points above every other column, with seed noise: the paired t-test decides
+    rng = np.random.default_rng(0)
+    records = [{"formulation": c.formulation, "planner": c.planner, "seed": seed,
+                "metrics": {"visibility_ratio": (0.9 if key[1] == "Nash" else 0.8)
+                            + 0.02 * rng.standard_normal()}}
+               for key, c in t61.cells.items() for seed in range(6)]
+    verdicts = [check(Samples(t61, records))[1] for check in t61.checks]
+    assert all(v.symbol == "✔" and v.method == "paired t" for v in verdicts[:1] + verdicts[-2:])
 
 
 def test_landscape_figure_writes_a_png(tmp_path):

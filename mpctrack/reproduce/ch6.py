@@ -7,28 +7,37 @@
 * ``table-6.4`` — two pursuers (6.9.3, Fig. 6.19) against one on the same map.
 
 Each table has the thesis's columns, the random-arcs test case, and columns beyond the
-thesis: the LP mixed equilibrium (and, for one pursuer, the local alpha-beta minimax of
-6.5.2). The thesis's numbers are those of its Paparazzi simulations, whose arenas,
-airframe and weights it does not give; ours come from the ``ch6-*`` formulations (every
-choice commented there). The ``figures`` hook draws a payoff landscape like Fig. 6.16.
+thesis: the mixed Nash equilibrium of the strategically equivalent zero-sum game (sampled,
+and played as the best response to the evader's mix) and, for one pursuer, the local
+alpha-beta minimax of 6.5.2. Each single-pursuer table has a second row, a variant where
+the rules can be told apart (``ch6-*-tall``: buildings at 0.5–0.75 of the flight altitude,
+an evader that keeps its goal until reached or seen), with the ranking of every column
+decided by paired tests, and the Nash cells' fallback shares. The thesis's numbers are
+those of its Paparazzi simulations, whose arenas, airframe and weights it does not give;
+ours come from the ``ch6-*`` formulations (every choice commented there). The ``figures``
+hook draws a payoff landscape like Fig. 6.16.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
 
-from mpctrack.reproduce.spec import Cell, TableSpec, register_table
+from mpctrack.reproduce.spec import Cell, Samples, TableSpec, register_table
+from mpctrack.reproduce.stats import Verdict, weakest
 
 METRICS = ("visibility_ratio", "vis_loss_s")
+VIS = "visibility_ratio"
 QUICK = dict(seeds=10, quick_seeds=2, quick_duration=120.0)  # quick: a first look, not a result
-SINGLE_COLUMNS = ("Nash", "Minimax", "Utility max", "Random (test case)", "Mixed LP",
-                  "Local minimax")
+SINGLE_COLUMNS = ("Nash", "Minimax", "Utility max", "Random (test case)", "Nash (mixed)",
+                  "Nash (mixed, BR)", "Local minimax")
 SINGLE_PLANNERS = dict(zip(SINGLE_COLUMNS, ("nash", "minimax", "utility", "random", "mixed",
-                                            "local-minimax"), strict=True))
-Means = Mapping[tuple[str, str], Mapping[str, float]]
+                                            "mixed-br", "local-minimax"), strict=True))
+GAME_RULES = ("Nash", "Minimax", "Utility max")
+VARIANT = "tall buildings, committed evader"  # the second row of each single-pursuer table
+Check = Callable[[Samples], tuple[str, Verdict]]
 
 
 def _thesis(vis: float | None, loss: float | None) -> dict[str, float]:
@@ -40,41 +49,90 @@ def _thesis(vis: float | None, loss: float | None) -> dict[str, float]:
     return out
 
 
-def _above_random(row: str, col: str):  # noqa: ANN202 - a check
-    def check(means: Means) -> tuple[str, bool]:
-        a = means[(row, col)]["visibility_ratio"]
-        r = means[(row, "Random (test case)")]["visibility_ratio"]
-        return f"{col} sees the evader more than the random test case ({a:.1%} vs {r:.1%})", \
-            a > r
+def _above_random(row: str, col: str) -> Check:
+    def check(samples: Samples) -> tuple[str, Verdict]:
+        a, r = samples[(row, col)][VIS], samples[(row, "Random (test case)")][VIS]
+        return f"{row}: {col} sees the evader more than the random test case ({a:.1%} vs " \
+               f"{r:.1%})", samples.paired((row, col), (row, "Random (test case)"), VIS,
+                                           "higher")
     return check
 
 
-def _best(row: str, col: str, among: tuple[str, ...]):  # noqa: ANN202 - a check
-    def check(means: Means) -> tuple[str, bool]:
-        vals = {c: means[(row, c)]["visibility_ratio"] for c in among}
-        best = max(vals, key=vals.get)
+def _best(row: str, col: str, among: tuple[str, ...]) -> Check:
+    """``col`` beats each other column of ``among`` (paired; the deciding comparison, the
+    weakest or a reversed one, is printed)."""
+    def check(samples: Samples) -> tuple[str, Verdict]:
+        vals = {c: samples[(row, c)][VIS] for c in among}
+        vs = {c: samples.paired((row, col), (row, c), VIS, "higher") for c in among if c != col}
+        worst = weakest(list(vs.values()))
+        against = next(c for c, v in vs.items() if v is worst)
         text = ", ".join(f"{c} {v:.1%}" for c, v in vals.items())
-        return f"thesis: {col} is the best of {', '.join(among)} ({text})", best == col
+        return f"{row}: thesis, {col} is the best of {', '.join(among)} ({text}; deciding " \
+               f"pair: {col} vs {against})", worst
     return check
+
+
+def ranking(samples: Samples, row: str, columns: tuple[str, ...]) -> str:
+    """The columns of ``row`` by mean visibility, each step decided by a paired test
+    (">" significant at 5 %, "≈" not significant at this number of seeds)."""
+    vals = sorted(((c, samples[(row, c)][VIS]) for c in columns), key=lambda cv: -cv[1])
+    parts = [f"{vals[0][0]} {vals[0][1]:.1%}"]
+    for (a, _), (b, vb) in zip(vals, vals[1:], strict=False):
+        v = samples.paired((row, a), (row, b), VIS, "higher")
+        sign = ">" if v.symbol == "✔" else "≈" if v.symbol == "≈" else "<"
+        parts.append(f"{sign} {b} {vb:.1%} (p {v.p:.2g})")
+    return f"Ranking, {row}: " + " ".join(parts)
+
+
+def fallback_shares(spec: TableSpec, statuses: Callable[[tuple[str, str]], Mapping[str, int]]
+                    ) -> str:
+    """Each Nash cell's share of game decisions that found no pure equilibrium and fell
+    back to the least-regret profile: statuses ``nash-fallback-*`` over all ``nash*`` game
+    plays, summed over the cell's seeds (``statuses(key)``)."""
+    out = []
+    for key, cell in spec.cells.items():
+        if cell.planner != "nash":
+            continue
+        st = statuses(key)
+        plays = sum(v for k, v in st.items() if k.startswith("nash"))
+        fb = sum(v for k, v in st.items() if k.startswith("nash-fallback"))
+        if plays:
+            out.append(f"{key[0]} / {key[1]}: {fb / plays:.0%} of {plays}")
+    return ("- Nash fallback share (game decisions with no pure equilibrium found, played "
+            "as the least-regret profile): " + "; ".join(out)) if out else ""
 
 
 def _single_table(name: str, title: str, ref: str, formulation: str, row: str,
                   thesis: Mapping[str, dict[str, float]], best: str) -> TableSpec:
+    variant = f"{formulation}-tall"
+    rows = (row, VARIANT)
     cells = {(row, col): Cell(formulation, SINGLE_PLANNERS[col], thesis.get(col, {}))
              for col in SINGLE_COLUMNS}
-    game_rules = ("Nash", "Minimax", "Utility max")
-    checks = [_above_random(row, c) for c in game_rules] + [_best(row, best, game_rules)]
-    return register_table(TableSpec(
-        name=name, title=title, thesis_ref=ref, metrics=METRICS, rows=(row,),
-        columns=SINGLE_COLUMNS, cells=cells, checks=tuple(checks),
+    cells |= {(VARIANT, col): Cell(variant, SINGLE_PLANNERS[col]) for col in SINGLE_COLUMNS}
+    checks = [_above_random(r, c) for r in rows for c in GAME_RULES] + \
+        [_best(r, best, GAME_RULES) for r in rows]
+
+    def derive(samples: Samples) -> str:
+        lines = [f"- {ranking(samples, r, SINGLE_COLUMNS)}" for r in rows]
+        return "\n".join([*lines, fallback_shares(spec, samples.statuses)])
+
+    spec = TableSpec(
+        name=name, title=title, thesis_ref=ref, metrics=METRICS, rows=rows,
+        columns=SINGLE_COLUMNS, cells=cells, checks=tuple(checks), derive=derive,
         figures=lambda out, quick: [landscape_figure(formulation, Path(out) /
                                                      f"{name}-landscape.png", quick)],
         notes=("Board of 10 × 10 cells of 5 m (6.9.2), a strategy realised as an orbit of "
                "1.25 ρ_min about its cell; the evader maximises its own payoff (6.9.1). "
                "Nash: tabu search for a pure equilibrium, else the least-regret profile "
-               "(counted in *fallbacks*). Mixed LP and local minimax are beyond the "
-               "thesis's table."),
-        **QUICK))
+               "(its share is printed below the table). Nash (mixed): the mixed "
+               "equilibrium of the strategically equivalent zero-sum game A − v(j) "
+               "(the evader's own cell terms v), sampled; Nash (mixed, BR): the best "
+               "response to the evader's equilibrium mix. Mixed and local minimax are "
+               f"beyond the thesis's table, and so is the row *{VARIANT}* (`{variant}`: "
+               "buildings of 20–30 m, 0.5–0.75 of the flight altitude, and an evader that "
+               "keeps its goal until reached or seen), where the rules can be told apart."),
+        **QUICK)
+    return register_table(spec)
 
 
 _single_table(
@@ -99,34 +157,35 @@ _single_table(
 # ----------------------------------------------------------------- two pursuers (6.9.3)
 
 TEAM_COLUMNS = ("Cooperative Nash", "Hierarchical utility max", "Pareto", "Team utility (6.19)",
-                "Team mixed LP", "Random arcs (2 UAVs)", "One pursuer (utility max)")
+                "Team Nash (mixed)", "Random arcs (2 UAVs)", "One pursuer (utility max)")
 TEAM_CELLS = {
     "Cooperative Nash": Cell("ch6-four-occluders", "coop-nash", _thesis(None, 7)),
     "Hierarchical utility max": Cell("ch6-four-occluders", "hierarchical", _thesis(None, 7)),
     "Pareto": Cell("ch6-four-occluders", "pareto"),
     "Team utility (6.19)": Cell("ch6-four-occluders", "team-utility"),
-    "Team mixed LP": Cell("ch6-four-occluders", "team-mixed"),
+    "Team Nash (mixed)": Cell("ch6-four-occluders", "team-mixed"),
     "Random arcs (2 UAVs)": Cell("ch6-four-occluders", "random"),
     "One pursuer (utility max)": Cell("ch6-four-occluders-solo", "utility", _thesis(None, 22)),
 }
 TEAM_ROW = "four occluders"
 
 
-def _fewer_losses(col: str):  # noqa: ANN202 - a check
-    def check(means: Means) -> tuple[str, bool]:
-        two = means[(TEAM_ROW, col)]["vis_loss_s"]
-        one = means[(TEAM_ROW, "One pursuer (utility max)")]["vis_loss_s"]
+def _fewer_losses(col: str) -> Check:
+    def check(samples: Samples) -> tuple[str, Verdict]:
+        one_cell = (TEAM_ROW, "One pursuer (utility max)")
+        two, one = samples[(TEAM_ROW, col)]["vis_loss_s"], samples[one_cell]["vis_loss_s"]
         return f"{col} (two pursuers) loses the evader for less time than one pursuer " \
-               f"({two:.1f} s vs {one:.1f} s)", two < one
+               f"({two:.1f} s vs {one:.1f} s)", samples.paired((TEAM_ROW, col), one_cell,
+                                                                "vis_loss_s", "lower")
     return check
 
 
-def _pareto_lower(means: Means) -> tuple[str, bool]:
-    p = means[(TEAM_ROW, "Pareto")]["visibility_ratio"]
-    others = {c: means[(TEAM_ROW, c)]["visibility_ratio"] for c in
-              ("Cooperative Nash", "Hierarchical utility max")}
-    text = ", ".join(f"{c} {v:.1%}" for c, v in others.items())
-    return f"thesis: Pareto scores lower ({p:.1%}; {text})", all(p < v for v in others.values())
+def _pareto_lower(samples: Samples) -> tuple[str, Verdict]:
+    p = samples[(TEAM_ROW, "Pareto")][VIS]
+    others = ("Cooperative Nash", "Hierarchical utility max")
+    text = ", ".join(f"{c} {samples[(TEAM_ROW, c)][VIS]:.1%}" for c in others)
+    vs = [samples.paired((TEAM_ROW, "Pareto"), (TEAM_ROW, c), VIS, "lower") for c in others]
+    return f"thesis: Pareto scores lower ({p:.1%}; {text})", weakest(vs)
 
 
 register_table(TableSpec(

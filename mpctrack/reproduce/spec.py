@@ -109,9 +109,15 @@ class Samples(Mapping[tuple[str, str], Mapping[str, float]]):
     def __init__(self, spec: TableSpec, records: Sequence[dict[str, Any]]) -> None:
         self.deterministic = spec.deterministic
         self._by_seed: dict[tuple[str, str], dict[int, Mapping[str, Any]]] = {}
+        self._statuses: dict[tuple[str, str], dict[str, int]] = {}
         for key, cell in spec.cells.items():
-            self._by_seed[key] = {int(r.get("seed", 0)): r["metrics"]
-                                  for r in _cell_records(records, cell)}
+            runs = _cell_records(records, cell)
+            self._by_seed[key] = {int(r.get("seed", 0)): r["metrics"] for r in runs}
+            counts: dict[str, int] = {}
+            for r in runs:
+                for status, n in (r.get("statuses") or {}).items():
+                    counts[status] = counts.get(status, 0) + int(n)
+            self._statuses[key] = counts
 
     def __getitem__(self, key: tuple[str, str]) -> Mapping[str, float]:
         runs = self._by_seed[key]
@@ -130,6 +136,10 @@ class Samples(Mapping[tuple[str, str], Mapping[str, float]]):
 
     def __len__(self) -> int:
         return len(self._by_seed)
+
+    def statuses(self, key: tuple[str, str]) -> dict[str, int]:
+        """The cell's decision statuses (``RunResult.statuses``) summed over its seeds."""
+        return dict(self._statuses.get(key, {}))
 
     def seeds(self, key: tuple[str, str]) -> list[int]:
         """The seeds the cell ran, in order."""
