@@ -357,3 +357,25 @@ def test_compiled_plans_equal_interpreted_and_compile_once(tmp_path, monkeypatch
     assert not plain.compiled and not plain2.compiled
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no C compiler" in err[0]
+
+
+def test_rollout_functions_equal_the_numpy_model_step_by_step(tmp_path):
+    """The SX rollout (bounds, rate limit, exact arcs) and sub-node states equal the numpy
+    model stepped one command at a time (the aircraft's own step, rate-limited)."""
+    form = _formulation(tmp_path, rate=15.0)
+    pl = _planner(form)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        state = np.array([*rng.uniform(-300, 300, 2), rng.uniform(-np.pi, np.pi),
+                          rng.uniform(-0.5, 0.5)])
+        u = rng.uniform(-1.2, 1.2, pl.N)  # beyond the bank limit too
+        banks, xs = pl.rollout(state, u)
+        ref = [state]
+        for k in range(pl.N):
+            ref.append(np.array(pl.ac.step(*ref[-1], u[k], pl.dT)))
+        ref = np.array(ref)
+        ref[:, 2] = np.unwrap(ref[:, 2])
+        assert np.max(np.abs(xs - ref)) < 1e-9
+        assert np.allclose(banks, ref[1:, 3], atol=1e-12)
+        sub = pl.sub_states(state, banks)
+        assert np.max(np.abs(sub[::pl.m] - xs)) < 1e-9

@@ -21,6 +21,11 @@ guess (primal and dual shifted by the elapsed time; docs/architecture.md):
 Solvers (option ``solver``, one planner): ``ipopt``; ``sqpmethod`` with a QP solver
 (``qpsol``: ``qrqp``, ``osqp``, ``hpipm``); ``fatrop`` (structure detected); ``rti`` —
 real-time iteration, one SQP step per decision from the shifted solution.
+
+The NLP is one SX graph; with ``compile`` (default on where a C compiler is found) the
+solver evaluates C generated from it (:mod:`mpctrack.planners.mpc.codegen`, cached on disk
+per structure). Each decision's info carries the solve's function-evaluation and QP times
+(``fun_ms``, ``qp_ms``) beside ``prepare_ms`` and ``solve_ms``.
 """
 
 from __future__ import annotations
