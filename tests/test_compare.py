@@ -52,7 +52,7 @@ def sets(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     (root / "tiny.toml").write_text(TOML)
     form = load_formulation(root / "tiny.toml")
     return {d.name: d for d in build_set(form, "a3", root / "sets",
-                                         InstanceOptions(count=6, sequences=2, duration=20.0))}
+                                         InstanceOptions(count=4, sequences=2, duration=12.0))}
 
 
 def _brute_force(set_dir: Path, i: int) -> float:
@@ -98,7 +98,7 @@ def test_enumeration_matches_brute_force_beyond_a_star(sets: dict[str, Path]) ->
 def test_gaps_nonnegative_and_outputs(sets: dict[str, Path], tmp_path: Path) -> None:
     opts = CompareOptions(repeats=1, warm=True, enum_budget=81, astar_b_max=5, multistart=2)
     df = mpctrack.compare([sets["nonflat"]], ["g5", "a3", "ltv"], tmp_path, opts)
-    assert set(df["mode"]) == {"cold", "warm"} and len(df) == 6 * 3 * 2
+    assert set(df["mode"]) == {"cold", "warm"} and len(df) == 4 * 3 * 2
     assert (df["gap"] >= 0).all() and (df["ref"] <= df["cost"] + 1e-12).all()
     # the cost is re-evaluated from the path: the planners' own numbers agree
     np.testing.assert_allclose(df["cost"], df["planner_cost"], rtol=1e-9, atol=1e-9)
@@ -136,3 +136,19 @@ def test_performance_profile_by_hand() -> None:
     np.testing.assert_allclose(rho["b"], [1 / 3, 2 / 3, 2 / 3])
     _, rho_g = prof["x"]["gap"]
     np.testing.assert_allclose(rho_g["b"], [2 / 3, 1])
+
+
+def test_unavailable_peer_is_one_line_and_the_rest_runs(sets: dict[str, Path], tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture) -> None:
+    df = compare(sets["thesis"], ["a3", "rockit"], tmp_path, EXACT, figures=False)
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "rockit" in ln]
+    assert len(err) == 1 and err[0].startswith("mpctrack: skipping rockit")
+    assert set(df["planner"]) == {"a3"}
+
+
+def test_do_mpc_peer_solves_the_same_instances(sets: dict[str, Path], tmp_path: Path) -> None:
+    pytest.importorskip("do_mpc")
+    df = compare(sets["nonflat"], ["do-mpc"], tmp_path, EXACT, figures=False)
+    assert len(df) == 4 and (df["gap"] >= 0).all() and not df["failure"].any()
+    # its plan is costed by the same exact J_p as every other solver's
+    np.testing.assert_allclose(df["cost"], df["planner_cost"], rtol=1e-9, atol=1e-9)

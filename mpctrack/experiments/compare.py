@@ -465,6 +465,7 @@ def compare(instances: str | Path | Sequence[str | Path], planners: Sequence[str
             print(f"[compare] {res['set']} · {res['planner']} · {res['mode']}: "
                   f"{res['wall_s']:.1f} s", file=sys.stderr, flush=True)
     df = pd.DataFrame(compare_report.gaps(lines, opts.gap_shift))
+    df.attrs["failures"] = [f"{t.label} ({t.mode}) on {t.set_dir}: {m}" for t, m in failures]
     if out is not None:
         compare_report.write(df, Path(out), failures, figures)
     return df

@@ -100,8 +100,8 @@ def summary(df: Any) -> Any:
 def profiles(df: Any, tau_time: np.ndarray | None = None, tau_gap: np.ndarray | None = None
              ) -> dict[str, Any]:
     """ρ_s(τ) of time and of shifted cost per cost variant: {variant: {kind: (τ, {s: ρ})}}."""
-    tau_time = np.logspace(0, 3, 200) if tau_time is None else tau_time
-    tau_gap = np.logspace(0, 1, 200) if tau_gap is None else tau_gap
+    tau_time = np.logspace(0, 3, 121) if tau_time is None else tau_time
+    tau_gap = np.logspace(0, 1, 121) if tau_gap is None else tau_gap
     res: dict[str, Any] = {}
     for cv, g in df.groupby("cost_variant", sort=False):
         g = g.assign(solver=[_label(p, m) for p, m in zip(g["planner"], g["mode"], strict=True)])
@@ -128,9 +128,11 @@ def _plot(tau: np.ndarray, rho: dict[str, np.ndarray], title: str, xlabel: str,
     import matplotlib
 
     matplotlib.use("Agg")
+    import io
+
     import matplotlib.pyplot as plt
 
-    from mpctrack.experiments.plots import save
+    from mpctrack.experiments.results import write_atomic
 
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     styles = ["-", "--", "-.", ":"]
@@ -143,7 +145,13 @@ def _plot(tau: np.ndarray, rho: dict[str, np.ndarray], title: str, xlabel: str,
     ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
-    return save(fig, path)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    plt.close(fig)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(path, buf.getvalue())
+    return path
 
 
 def _fmt(v: Any, nd: int = 3) -> str:

@@ -40,7 +40,8 @@ def section(rows: Sequence[tuple[str, str, str]], quick: bool) -> str:
             CompareOptions(repeats=1))
     out = ["### Solvers on identical instances", ""]
     found = False
-    findings = []
+    findings: list[str] = []
+    failed: list[str] = []
     table_rows = []
     for label, form, suffix in use:
         sets = _sets([(form, f"astar-{suffix}")])
@@ -49,6 +50,9 @@ def section(rows: Sequence[tuple[str, str, str]], quick: bool) -> str:
         found = True
         a, n, r = f"astar-{suffix}", f"nmpc-{suffix}", f"nmpc-{suffix}[solver=rti]"
         df = compare(sets, [a, n, r], None, opts)
+        failed += df.attrs.get("failures", [])
+        if not len(df):
+            continue
         for s in summary(df).itertuples():
             table_rows.append([label, s.cost_variant, s.solver, str(s.n), _f(s.gap_mean),
                                f"{100 * s.within_1pct:.0f} %", f"{100 * s.failures:.0f} %",
@@ -59,6 +63,9 @@ def section(rows: Sequence[tuple[str, str, str]], quick: bool) -> str:
             for text, ours, theirs in ((f"NMPC ≤ A* on J_p ({label}, {cv} cost)", n, a),
                                        (f"converged NMPC ≤ RTI on J_p ({label}, {cv} cost)",
                                         n, r)):
+                if len(cost[ours]) != len(cost[theirs]):  # a solver failed as a whole
+                    findings.append(f"- ≈ {text}: not measured (a solver failed, below)")
+                    continue
                 v = paired_verdict(cost[ours], cost[theirs], "lower")
                 findings.append(f"- {v.symbol} {text}: Δ = {_f(v.diff)} "
                                 f"[{_f(v.low)}, {_f(v.high)}], n = {v.n} instances, {v.method}")
@@ -71,6 +78,8 @@ def section(rows: Sequence[tuple[str, str, str]], quick: bool) -> str:
             "instances (Δ = mean J_p difference, positive when the finding holds).", "",
             markdown_table(["row", "cost", "solver", "n", "gap mean", "within 1 %",
                             "failures", "time med ms"], table_rows), "", *findings, ""]
+    if failed:
+        out += ["Failed solver runs:", "", *[f"- {m}" for m in failed], ""]
     return "\n".join(out)
 
 
