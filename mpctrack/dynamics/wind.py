@@ -150,3 +150,32 @@ class GroundTrackWind:
         """Record the bank commanded for the coming period."""
         if self._prev is not None:
             self._prev = (self._prev[0], self._prev[1], float(bank))
+
+
+WIND_MODELS = ("ignored", "known", "estimated")
+
+
+class ModelWind:
+    """The mean wind a planner puts in its own model: ``ignored`` (still air), ``known``
+    (the formulation's mean wind) or ``estimated`` (:class:`GroundTrackWind`)."""
+
+    def __init__(self, mode: str, mean: tuple[float, float], aircraft: DubinsAircraft) -> None:
+        if mode not in WIND_MODELS:
+            raise ValueError(f"wind model {mode!r} is not one of {', '.join(WIND_MODELS)}")
+        self.mode = mode
+        self.mean = (float(mean[0]), float(mean[1]))
+        self.est = GroundTrackWind(aircraft) if mode == "estimated" else None
+
+    def update(self, t: float, state: np.ndarray) -> tuple[float, float] | None:
+        """The wind to assume now (None: still air, the model unchanged)."""
+        if self.mode == "ignored":
+            return None
+        if self.est is None:
+            return self.mean
+        w = self.est.update(t, state)
+        return (float(w[0]), float(w[1]))
+
+    def commanded(self, bank: float) -> None:
+        """Tell the ground-track estimate which bank was commanded."""
+        if self.est is not None:
+            self.est.commanded(bank)

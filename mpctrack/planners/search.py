@@ -19,6 +19,7 @@ Each planner also offers ``plan(obs, partners)`` returning the whole :class:`Pla
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -28,6 +29,7 @@ import numpy as np
 
 from mpctrack.costs.thesis import CostOptions, Scene, depth_weights, overlap_cost, uav_stage_cost
 from mpctrack.dynamics.models import arc_step, turn_rate
+from mpctrack.dynamics.wind import ModelWind
 from mpctrack.dynamics.xp import wrap_angle
 from mpctrack.interfaces import Decision, Observation
 from mpctrack.planners.safety import GuardOptions, guarded, make_guard
@@ -62,6 +64,9 @@ class SearchOptions(GuardOptions):
     cost: CostOptions = option("J_i^d weights (eq. 5.7)", default_factory=CostOptions)
     w_ov: float = option(
         "weight of the no-overlap term against partner plans (5.6; teams only)", ge=0, default=0.0)
+    wind: Literal["ignored", "known", "estimated"] = option(
+        "mean wind in the planner's own model: ignored (still air) | known (the "
+        "formulation's mean wind) | estimated (from the UAV's ground track)", default="ignored")
 
     def __post_init__(self) -> None:
         if self.predictor not in known_predictors():
@@ -135,6 +140,8 @@ def constant_bank_rollout(model: DubinsAircraft, state: np.ndarray, banks: np.nd
     bank = np.clip(banks, -model.bank_max, model.bank_max)[:, None]
     omega = turn_rate(bank, model.speed, model.g)
     x, y, psi = arc_step(state[0], state[1], state[2], omega, model.speed, tau)
+    if model.wind is not None:  # air-relative arc plus the drift
+        x, y = x + model.wind[0] * tau, y + model.wind[1] * tau
     return np.stack(np.broadcast_arrays(x, y, wrap_angle(psi), bank), axis=-1)
 
 
@@ -328,6 +335,8 @@ class SearchPlanner:
         self.scene = Scene.from_world(ctx.world)
         self.predictor = make_predictor(opts.predictor, ctx, opts.prediction)
         self.guard = make_guard(ctx, opts)
+        self.wind = ModelWind(opts.wind, ctx.formulation.wind.mean, self.ac)
+        self.model = self.ac  # the rollouts' model: the aircraft with the assumed wind
         cam = ctx.cameras[self.k].cfg
         self.pan = 0.0 if cam.kind == "poor-sideways" else cam.pan
         self.times = opts.step_s * np.arange(1, opts.horizon + 1)
@@ -364,8 +373,11 @@ class SearchPlanner:
                                 o.cost.r_sh, o.cost.c1)
         paths = [resample_path(self.times, t, xy) for t, xy in partners] if o.w_ov > 0 else []
         stage = self.stage_fn(targets, scene, paths)
+        w = self.wind.update(obs.t, state)
+        self.model = self.ac if w is None else dataclasses.replace(self.ac, wind=w)
         bank, states, cost, info = self._search(state, stage, scene, targets, paths)
         bank, over = guarded(self.guard, state, bank)
+        self.wind.commanded(bank)
         info = {**info, "cost": cost, "safety_overrides": over}
         return Plan(bank, self.times, states[:, :2], cost, info)
 
@@ -382,7 +394,7 @@ class Greedy(SearchPlanner):
         self.banks = bank_values(self.ac.bank_max, opts.bank_values)
 
     def _search(self, state, stage, scene, targets, partners):  # type: ignore[no-untyped-def]
-        k, states, cost = greedy_search(self.ac, state, self.banks, self.opts.horizon,
+        k, states, cost = greedy_search(self.model, state, self.banks, self.opts.horizon,
                                         self.opts.step_s, stage, self.weights)
         return float(self.banks[k]), states, cost, {"iterations": len(self.banks)}
 
@@ -401,7 +413,7 @@ class AStar(SearchPlanner):
             h = reach_heuristic(o.cost, scene, targets, self.weights, self.reach_step,
                                 partners, o.w_ov)
         seq, states, cost, expanded, status = astar_search(
-            self.ac, state, self.banks, o.horizon, o.step_s, stage, self.weights, h,
+            self.model, state, self.banks, o.horizon, o.step_s, stage, self.weights, h,
             o.max_expansions, o.batch)
         info = {"iterations": expanded, "status": status,
                 "fallbacks": int(status == "budget")}

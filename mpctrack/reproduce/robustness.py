@@ -38,6 +38,9 @@ CH5 = (("ch. 5 greedy + prediction", "greedy-pred"), ("ch. 5 A* + prediction", "
        ("ch. 5 NMPC + prediction (ours)", "nmpc-pred"),
        ("ch. 5 LTV-MPC + prediction (ours)", "ltv-pred"))
 WINDS = (0, 3, 5, 7)
+# the flight-test table adds wind-aware variants (the planners' own model knows the wind)
+FT_ROWS = CH4 + (("Spiral, L1 wind triangle, known wind (ours)", "spiral-wind"),
+                 ("NMPC, known wind in its model (ours)", "nmpc-wind"))
 
 
 def flight_test_form(w: int, noisy: bool = False) -> str:
@@ -73,6 +76,15 @@ def _spiral_near_70(means: Means) -> tuple[str, bool]:
     best = max(vals)
     return (f"the spiral in 3-7 m/s wind reaches 'up to 70 %' (best {best:.1%}, range "
             f"{min(vals):.1%}-{best:.1%}; held if the best lies in 60-80 %)", 0.6 <= best <= 0.8)
+
+
+def knowing_helps(aware: str, unaware: str, col: str) -> Any:
+    """Finding (ours): the wind-aware variant ``aware`` sees more than ``unaware``."""
+    def check(samples: Any) -> tuple[str, Any]:
+        a, b = samples[(aware, col)][VIS], samples[(unaware, col)][VIS]
+        return (f"at {col}, {aware} sees more than {unaware} ({a:.1%} vs {b:.1%})",
+                _paired(samples, (aware, col), (unaware, col), VIS, "higher"))
+    return check
 
 
 def _no_incursion(means: Means) -> tuple[str, bool]:
@@ -121,20 +133,22 @@ register_table(TableSpec(
     title="Flight-test scenario in wind: 80 m, 10 m/s, static target, front-180° camera",
     thesis_ref="4.4.3, Figs. 4.12–4.14 (visibility 'up to 70 %' in wind of up to 7 m/s)",
     metrics=(VIS, "score", "track_loss_episodes"),
-    rows=tuple(r for r, _ in CH4),
+    rows=tuple(r for r, _ in FT_ROWS),
     columns=FT_COLS,
     cells={(row, col): Cell(flight_test_form(w), variant,
                             {VIS: 0.97} if variant == "spiral" and w == 0 else {})
-           for row, variant in CH4 for col, w in zip(FT_COLS, WINDS, strict=True)},
+           for row, variant in FT_ROWS for col, w in zip(FT_COLS, WINDS, strict=True)},
     checks=(costs_visibility(CH4[0][0], FT_COLS[0], FT_COLS[-1]), _spiral_near_70,
-            _no_incursion),
+            _no_incursion, knowing_helps(FT_ROWS[-1][0], CH4[6][0], FT_COLS[-1]),
+            knowing_helps(FT_ROWS[-2][0], CH4[0][0], FT_COLS[-1])),
     seeds=5, quick_seeds=2, quick_duration=200.0,
     figures=figures_flight_test,
     notes=("Table 4.1's static case (`ch4-static`: every planner parameter inherited) in a "
            "mean wind towards +x with Dryden turbulence (MIL-HDBK-1797 low-altitude model at "
            "h = 80 m, W₂₀ from the mean wind by the MIL-F-8785C log profile, gusts clipped "
-           "at 3 m/s). The planners ignore the wind (their default `wind = \"ignored\"`), as "
-           "the thesis's laws do. Thesis column: 97 % is Table 4.1's calm simulation; its "
+           "at 3 m/s). The thesis's rows ignore the wind (option `wind = \"ignored\"`, the "
+           "default), as the thesis's laws do; the last two rows know the mean wind. "
+           "Thesis column: 97 % is Table 4.1's calm simulation; its "
            "flight tests give no table, only visibility \"up to 70 %\" (checked below). "
            "Turbulence is seeded, so seeds differ; seed s draws the same gusts for every "
            "planner."),

@@ -63,7 +63,7 @@ from mpctrack.planners.search import (
     reach_heuristic,
     resample_path,
 )
-from mpctrack.problem.config import option
+from mpctrack.problem.config import ConfigValueError, option
 from mpctrack.targets.prediction import make_predictor
 
 if TYPE_CHECKING:
@@ -188,7 +188,13 @@ class MPCProblem:
         self.ac = ctx.aircraft[self.k]
         self.N, self.dT = opts.horizon, opts.step_s
         self.m = opts.nfz_substeps
-        self.model = dataclasses.replace(self.ac, bank_max=NLP_BANK_LIMIT, bank_rate_max=None)
+        if opts.wind == "estimated":  # a changing wind would need a parameter in the NLP
+            raise ConfigValueError("wind", "NMPC and LTV-MPC take the wind as known or "
+                                           "ignored (built into the NLP), not estimated")
+        # the mean wind, when known, is a constant of the model (air-relative arcs + drift)
+        wind = ctx.formulation.wind.mean if opts.wind == "known" else None
+        self.model = dataclasses.replace(self.ac, bank_max=NLP_BANK_LIMIT, bank_rate_max=None,
+                                         wind=wind)
         rates = [r for r in (self.ac.bank_rate_max, opts.bank_rate_max) if r is not None]
         self.rate = min(rates) if rates else None
         self.weights = depth_weights(self.N, opts.cost.alpha)

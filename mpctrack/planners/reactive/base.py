@@ -19,6 +19,7 @@ from typing import Literal
 import numpy as np
 
 from mpctrack.dynamics.camera import relative_geometry
+from mpctrack.dynamics.wind import ModelWind
 from mpctrack.dynamics.xp import wrap_angle
 from mpctrack.interfaces import Context, Decision, Observation
 from mpctrack.planners.reactive import guidance as gd
@@ -59,6 +60,10 @@ class ReactiveOptions(GuardOptions):
         "K of the bearing law, m²/s² (default g·tan φmax·R_sec: "
         "full bank for a zone dead ahead at R_sec)",
         default=None, gt=0)
+    wind: Literal["ignored", "known", "estimated"] = option(
+        "wind triangle of the L1 law (Park et al. 2004): ignored (steer the nose at the "
+        "airspeed, the thesis's laws) | known / estimated mean wind (steer the ground course "
+        "at the ground speed, bearings taken from the ground velocity)", default="ignored")
 
 
 @dataclass(frozen=True)
@@ -87,6 +92,7 @@ class Reactive:
         self.rng = ctx.rng
         self.world = ctx.world
         self.guard = make_guard(ctx, opts)
+        self.wind = ModelWind(opts.wind, ctx.formulation.wind.mean, self.ac)
         self.r_sec = (opts.nfz_r_sec if opts.nfz_r_sec is not None else
                       3 * self.ac.rho_min + ctx.world.nfz_margin)
         self.nfz_gain = (opts.nfz_gain if opts.nfz_gain is not None else
@@ -173,12 +179,33 @@ class Reactive:
         state = obs.uavs[self.k]
         visible = self.sense(obs, state)
         target = self.target_estimate(obs.t)
-        bank, status = self.nominal(obs, state, visible, target)
-        nfz = self.avoid(state, target)
+        w = self.wind.update(obs.t, state)
+        if w is None:
+            bank, status = self.nominal(obs, state, visible, target)
+            nfz = self.avoid(state, target)
+        else:  # wind triangle: the laws steer the ground velocity (Park et al. 2004)
+            steer, crab, self.v = course_state(state, self.ac.speed, w)
+            eta = self.eta
+            self.eta = float(wrap_angle(eta + crab))  # bearing from the ground velocity
+            bank, status = self.nominal(obs, steer, visible, target)
+            nfz = self.avoid(steer, target)
+            self.eta, self.v = eta, self.ac.speed
         if nfz is not None:
             bank, status = nfz, "nfz"
         bank, over = guarded(self.guard, state, bank)
+        self.wind.commanded(bank)
         return Decision(bank, {"safety_overrides": over, "status": status})
+
+
+def course_state(state: np.ndarray, airspeed: float, wind: tuple[float, float]
+                 ) -> tuple[np.ndarray, float, float]:
+    """The wind triangle: ``(state with ψ replaced by the ground course χ, crab ψ − χ,
+    ground speed V_g)`` for the ground velocity V(cos ψ, sin ψ) + w."""
+    vg = airspeed * np.array([math.cos(state[2]), math.sin(state[2])]) + np.asarray(wind)
+    chi = math.atan2(vg[1], vg[0])
+    steer = np.array(state, float).copy()
+    steer[2] = chi
+    return steer, float(wrap_angle(state[2] - chi)), max(float(np.hypot(*vg)), 0.1)
 
 
 class ModeSwitch(Reactive):
