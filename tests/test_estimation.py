@@ -151,3 +151,12 @@ def test_road_estimator_through_the_simulator():
     m = res.metrics
     assert m["nfz_incursions"] == 0
     assert m["est_rmse_seen_m"] is not None and m["est_rmse_seen_m"] < 10.0
+
+
+def test_road_estimator_without_roads_is_one_formulation_error():
+    from mpctrack.problem.config import FormulationError
+
+    form = load_formulation(find_formulation("ch4-static"))
+    with pytest.raises(FormulationError) as err:
+        form.override({"detection.estimator": "road-pf"})
+    assert err.value.field == "detection.estimator"

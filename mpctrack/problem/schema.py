@@ -428,6 +428,9 @@ def validate(data: dict[str, Any], file: str, default_name: str) -> Formulation:
     if tentry.requires_roads and not has_roads:
         raise FormulationError(file, "world.roads", f"target behaviour {behaviour!r} needs a road "
                                                     "network, and the world has none")
+    if form.detection.estimator == "road-pf" and not has_roads:
+        raise FormulationError(file, "detection.estimator", "road-pf needs a road network, "
+                                                            "and the world has none")
     if tentry.requires_roads is False and form.target.position is None:
         raise FormulationError(file, "target.position", f"behaviour {behaviour!r} needs a start "
                                                         "position")
