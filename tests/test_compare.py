@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 from pathlib import Path
@@ -111,8 +112,12 @@ def test_gaps_nonnegative_and_outputs(sets: dict[str, Path], tmp_path: Path) -> 
     assert "profile-time-nonflat.png" in report and "profile-gap-nonflat.png" in report
     assert (tmp_path / "profile-time-nonflat.png").stat().st_size > 1000
     assert (tmp_path / "report.html").exists()
-    # --resume: nothing is solved again, the same table comes back
+    # --resume: nothing is solved again, the same table comes back (and a cold-only run
+    # after a cold + warm one finds everything it needs)
     before = (tmp_path / "solves.jsonl").read_text()
+    cold = compare([sets["nonflat"]], ["g5"], tmp_path, dataclasses.replace(opts, warm=False),
+                   resume=True, figures=False)
+    assert (tmp_path / "solves.jsonl").read_text() == before and set(cold["mode"]) == {"cold"}
     again = compare([sets["nonflat"]], ["g5", "a3", "ltv"], tmp_path, opts, resume=True,
                     figures=False)
     assert (tmp_path / "solves.jsonl").read_text() == before
@@ -152,3 +157,23 @@ def test_do_mpc_peer_solves_the_same_instances(sets: dict[str, Path], tmp_path: 
     assert len(df) == 4 and (df["gap"] >= 0).all() and not df["failure"].any()
     # its plan is costed by the same exact J_p as every other solver's
     np.testing.assert_allclose(df["cost"], df["planner_cost"], rtol=1e-9, atol=1e-9)
+
+
+def test_tracking_term_is_the_v_shape_in_both_namespaces() -> None:
+    """w_track·|d − d*| (the non-flat option): numpy and CasADi agree with the closed form,
+    and the smooth stand-in lies above it by at most μ/2 per hinge."""
+    import casadi
+
+    from mpctrack.costs.thesis import CostOptions, tracking_cost
+    from mpctrack.dynamics.xp import CASADI
+
+    opts = CostOptions(r_min=20.0, r_max=120.0, eps=10.0, w_track=0.1)
+    assert opts.track_distance == 65.0  # mid-band (R_min + R_max − ε)/2
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(-150, 150, (2, 50))
+    d = np.hypot(x, y)
+    np.testing.assert_allclose(tracking_cost(x, y, 0.0, 0.0, 65.0), np.abs(d - 65.0), atol=1e-9)
+    sx, sy = casadi.SX.sym("x"), casadi.SX.sym("y")
+    f = casadi.Function("f", [sx, sy], [tracking_cost(sx, sy, 0.0, 0.0, 65.0, 1.0, CASADI)])
+    smooth = np.array([float(f(a, b)) for a, b in zip(x, y, strict=True)])
+    assert np.all(smooth >= np.abs(d - 65.0) - 1e-9) and np.all(smooth <= np.abs(d - 65.0) + 1.0)

@@ -341,7 +341,11 @@ class Task:
     opts: CompareOptions
 
     def key(self, set_key: str) -> str:
-        ident = [set_key, self.label, self.mode, to_plain(self.opts)]
+        """What identifies the task's result for ``resume``: the set, the solver, the mode
+        and only the options that change that result."""
+        used = (("enum_budget", "astar_b_max", "astar_expansions", "multistart")
+                if self.mode == "ref" else ("repeats",))
+        ident = [set_key, self.label, self.mode, {k: getattr(self.opts, k) for k in used}]
         return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:20]
 
 
