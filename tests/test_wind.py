@@ -167,3 +167,42 @@ def test_a_guard_assuming_still_air_is_blown_into_a_zone():
         worst, _ = _fly(world, NFZGuard(world, ac, 1.0, 0.2, 2.0), ac, (7.0, 0.0), 3.0, rng)
         hits += worst < 0
     assert hits > 0
+
+
+def test_search_rollouts_in_wind_agree_closed_form_and_stepped():
+    """greedy's one-arc closed form and the stepped rollout give the same windy path."""
+    import dataclasses
+
+    from mpctrack.planners.search import constant_bank_rollout, rollout
+
+    ac = dataclasses.replace(DubinsAircraft(15.0, 50.0, math.radians(35)), wind=(4.0, -2.0))
+    banks = np.linspace(-0.6, 0.6, 7)
+    s0 = np.array([10.0, -5.0, 1.0, 0.0])
+    a = constant_bank_rollout(ac, s0, banks, 6, 2.0)
+    b = rollout(ac, s0, np.repeat(banks[:, None], 6, axis=1), 2.0)
+    assert np.allclose(a, b, atol=1e-9)
+    still = constant_bank_rollout(dataclasses.replace(ac, wind=None), s0, banks, 6, 2.0)
+    tau = 2.0 * np.arange(1, 7)
+    assert np.allclose(a[..., 0] - still[..., 0], 4.0 * tau) and \
+        np.allclose(a[..., 1] - still[..., 1], -2.0 * tau)
+
+
+def test_wind_triangle_course_state():
+    from mpctrack.planners.reactive.base import course_state
+
+    steer, crab, vg = course_state(np.array([0.0, 0.0, 0.0, 0.1]), 10.0, (0.0, 10.0))
+    assert math.isclose(steer[2], math.pi / 4) and math.isclose(crab, -math.pi / 4)
+    assert math.isclose(vg, 10 * math.sqrt(2)) and steer[3] == 0.1
+
+
+def test_mpc_refuses_an_estimated_wind():
+    from mpctrack import find_formulation, load_formulation, simulate
+
+    form = load_formulation(find_formulation("ch4-flight-test-w3"))
+    bad = form.override({"planners.ltv.wind": "estimated"})
+    try:
+        simulate(bad, "ltv", duration=1.0)
+    except FormulationError as err:
+        assert err.field == "planners.ltv.wind"
+    else:  # pragma: no cover
+        raise AssertionError("LTV-MPC accepted an estimated wind")
