@@ -70,6 +70,33 @@ class Log:
         for name in ("decision_t", "decision_ms", "decision_iter", "decision_cost"):
             setattr(self, name, getattr(self, name)[:d])
 
+    def to_frame(self, decisions: bool = False) -> Any:
+        """A pandas DataFrame of the log. Ticks (default): one row per tick and UAV —
+        ``t`` s, ``uav`` index, its state ``x``, ``y`` m, ``psi`` rad (counter-clockwise
+        from +x), ``phi`` rad (bank, > 0 turns right, eq. 2.3), ``bank_cmd`` rad,
+        ``visible`` (this UAV sees the target), ``clearance`` m (least NFZ clearance over
+        the tick's arc, inf without NFZs), then the tick's ``team_visible``, the target's
+        ``target_x``, ``target_y`` m, ``target_theta`` rad, ``target_v`` m/s and the
+        planners' last sighting ``seen_x``, ``seen_y`` m. ``decisions=True``: one row per
+        planner call — ``t``, ``ms`` (wall time), ``iterations``, ``cost`` (NaN when not
+        reported)."""
+        import pandas as pd
+
+        if decisions:
+            return pd.DataFrame({"t": self.decision_t, "ms": self.decision_ms,
+                                 "iterations": self.decision_iter, "cost": self.decision_cost})
+        k, n = self.visible.shape
+        tick = np.repeat(np.arange(k), n)
+        cols: dict[str, Any] = {"t": self.t[tick], "uav": np.tile(np.arange(n), k)}
+        for j, name in enumerate(("x", "y", "psi", "phi")):
+            cols[name] = self.uav[:, :, j].ravel()
+        cols |= {"bank_cmd": self.bank_cmd.ravel(), "visible": self.visible.ravel(),
+                 "clearance": self.clearance.ravel(), "team_visible": self.team_visible[tick]}
+        for j, name in enumerate(("target_x", "target_y", "target_theta", "target_v")):
+            cols[name] = self.target[tick, j]
+        cols |= {"seen_x": self.seen_xy[tick, 0], "seen_y": self.seen_xy[tick, 1]}
+        return pd.DataFrame(cols)
+
 
 @dataclass
 class RunResult:
@@ -216,9 +243,13 @@ def simulate(formulation: Formulation, planner: str | PlannerSpec | None = None,
                     log.decision_cost[d] = float(info["cost"])
                 d += 1
             # 3b safety by construction: every command passes the simulator's NFZ guard
+            # (an override is counted when the flown bank differs from the command clipped
+            # to ±φmax; where no candidate is clear the guard keeps the clearest one, which
+            # may be the command itself)
             for i, guard in enumerate(guards):
-                bank_cmd[i], overridden = guard.filter(states[i], bank_cmd[i])
-                counters["guard_overrides"] += int(overridden)
+                asked = float(np.clip(bank_cmd[i], -aircraft[i].bank_max, aircraft[i].bank_max))
+                bank_cmd[i], _ = guard.filter(states[i], bank_cmd[i])
+                counters["guard_overrides"] += int(bank_cmd[i] != asked)
         # 4 advance
         applied = np.array([ac.applied_bank(states[i, 3], bank_cmd[i], dt)
                             for i, ac in enumerate(aircraft)])
