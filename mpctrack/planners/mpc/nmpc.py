@@ -110,12 +110,9 @@ class NMPC(MPCProblem):
         t0 = time.perf_counter()
         nlp, self.lay = self._build_nlp()
         plugin, sopts = self._plugin(opts)[0], self._solver_opts(opts)
-        self.solver = casadi.nlpsol("nmpc", plugin, nlp, sopts)
-        self.compiled = False
-        if opts.compile:
-            lib = compiled_nlpsol("nmpc", plugin, self.solver, sopts)
-            if lib is not None:
-                self.solver, self.compiled = lib, True
+        lib = compiled_nlpsol("nmpc", plugin, nlp, sopts) if opts.compile else None
+        self.solver = lib if lib is not None else casadi.nlpsol("nmpc", plugin, nlp, sopts)
+        self.compiled = lib is not None
         self.build_s = time.perf_counter() - t0
         self.lbx, self.ubx = self._bounds()
         self.last: dict[str, np.ndarray] | None = None
