@@ -197,13 +197,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     record = result.record()
     if changes:
         record["overrides"] = changes
-    ResultsWriter(out).append(record)
+    appended = ResultsWriter(out).append(record)
     m = result.metrics
-    print(f"{form.name} · {spec.name} · seed {args.seed} · {m['duration_s']:.0f} s simulated")
-    for key in ("visibility_ratio", "vis_loss_s", "score", "nfz_incursions",
-                "min_nfz_clearance_m", "decision_ms_median", "decision_ms_p95",
-                "realtime_factor", "solver_failures", "fallbacks", "safety_overrides"):
-        print(f"  {key:<22} {m[key]}")
+    from mpctrack.experiments.report import RUN_METRICS, metric_line
+
+    print(f"{form.name} · {spec.name} · seed {args.seed} · {m['duration_s']:.0f} s simulated "
+          "(conventions: docs/conventions.md)")
+    for key in RUN_METRICS:
+        if key in m:
+            print(f"  {metric_line(key, m[key])}")
     stem = f"{safe_name(form.name)}-{safe_name(spec.name)}-seed{args.seed}"
     if args.plot:
         from mpctrack.experiments.plots import trajectory, visibility_timeline
@@ -217,7 +219,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"  animation              {animate(result, out / f'{stem}.gif')}")
     if args.save_log:
         print(f"  log                    {save_log(result, out)}")
-    print(f"  results                {out / 'results.jsonl'}")
+    print(f"  results                {out / 'results.jsonl'}"
+          + ("" if appended else " (this run was already there: not appended again)"))
     return 0
 
 

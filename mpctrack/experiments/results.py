@@ -16,9 +16,14 @@ import math
 import os
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 RESULTS = "results.jsonl"
+RECORD_FIELDS = ("formulation", "formulation_hash", "formulation_path", "planner", "kind",
+                 "options", "seed", "duration_s", "statuses", "key")
 
 
 def _clean(obj: Any) -> Any:
@@ -54,17 +59,25 @@ def _repair_tail(path: Path) -> None:
 
 
 class ResultsWriter:
-    """Appends run records to ``DIR/results.jsonl`` durably, one line per run."""
+    """Appends run records to ``DIR/results.jsonl`` durably, one line per run.
+
+    A run whose key (:func:`run_key`, the one ``--resume`` uses) is already in the file is
+    not appended again: re-running into the same ``--out`` never duplicates a line.
+    """
 
     def __init__(self, out_dir: str | Path) -> None:
         self.dir = Path(out_dir)
         self.dir.mkdir(parents=True, exist_ok=True)
         self.path = self.dir / RESULTS
         _repair_tail(self.path)
+        self.keys = done_keys(self.path)
 
-    def append(self, record: dict[str, Any]) -> None:
+    def append(self, record: dict[str, Any]) -> bool:
+        """Write ``record``; False (and nothing written) when its run is already there."""
         rec = dict(record)
         rec.setdefault("key", run_key(rec))
+        if rec["key"] in self.keys:
+            return False
         line = (json.dumps(_clean(rec), sort_keys=True, allow_nan=False) + "\n").encode()
         fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         try:
@@ -72,6 +85,8 @@ class ResultsWriter:
             os.fsync(fd)
         finally:
             os.close(fd)
+        self.keys.add(rec["key"])
+        return True
 
 
 def iter_records(path: str | Path) -> Iterator[dict[str, Any]]:
@@ -98,19 +113,26 @@ def done_keys(path: str | Path) -> set[str]:
     return {r.get("key") or run_key(r) for r in iter_records(path)}
 
 
-def load(path: str | Path) -> Any:
-    """Runs of a results directory: a pandas DataFrame (metrics flattened to columns)
-    when pandas is installed, else a list of dicts."""
-    records = list(iter_records(path))
-    try:
-        import pandas as pd
-    except ImportError:
-        return records
+def load(path: str | Path) -> pd.DataFrame:
+    """The runs of a results directory (or file) as a pandas DataFrame, one row per run
+    in file order: the record's fields (``formulation``, ``planner``, ``seed``,
+    ``duration_s``, ``formulation_hash``, ``key``, …) and every metric as its own column
+    (``visibility_ratio``, ``score``, …; see docs/conventions.md for units and
+    directions). An empty or missing file gives an empty frame with those record columns.
+    """
+    import pandas as pd
+
     rows = []
-    for r in records:
+    for r in iter_records(path):
         row = {k: v for k, v in r.items() if k != "metrics"}
-        row.update(r.get("metrics", {}))
+        for k, v in (r.get("metrics") or {}).items():
+            if k not in row:
+                row[k] = v
+            elif row[k] != v:  # a metric named like a field (duration_s) that differs
+                row[f"metric_{k}"] = v
         rows.append(row)
+    if not rows:
+        return pd.DataFrame(columns=list(RECORD_FIELDS))
     return pd.DataFrame(rows)
 
 
