@@ -189,10 +189,16 @@ register_table(TableSpec(
            "seeds repeat one run (CI 0) and the findings compare exact differences. The "
            "thesis gives Spiral and SpiralIn one row; the NMPC, LTV-MPC and two other rows "
            "are beyond the thesis's table. D_max is not stated in the thesis: table-4.1-dmax "
-           "runs every row at 60–150 m. **The static Circle cell is ill-conditioned**: the "
-           "30 m circle keeps the target exactly on the FOV edge (bearing 90°), so a "
-           "half-FOV of 90° ± 0.2° moves it across its whole range (the two band rows, "
-           "static column); read it as the band, not as one number."),
+           "runs every row at 60–150 m. This table keeps 150 m (= h0/tan 28°, chosen "
+           "before any run): no range in 60–150 m makes Two Arcs best at 0.9 V_d, so "
+           "picking another would tune D_max to some cells, not reproduce the setup; the "
+           "spiral's cells hardly move from 110 m up, while Target aim at 0.9 V_d jumps "
+           "between 110 and 130 m (it re-acquires the target, ~100 m ahead after its "
+           "overflight loop, only when D_max exceeds that gap). **The static Circle cell "
+           "is ill-conditioned**: the 30 m circle keeps the target exactly on the FOV "
+           "edge (bearing 90°), so a half-FOV of 90° ± 0.2° moves it across its whole "
+           "range (the two band rows, static column); read it as the band, not as one "
+           "number."),
 ))
 
 
