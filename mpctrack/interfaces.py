@@ -51,19 +51,22 @@ class Context:
 class Observation:
     """What the team knows at time ``t`` (thesis 3.5).
 
-    ``uavs`` (n, 4) rows ``(x, y, ψ, φ)`` for every UAV of the formulation. The target
-    fields hold the latest sighting by any UAV (eq. 5.17); when ``target_visible`` is
-    True they are the current measurement.
+    ``uavs`` (n, 4) rows ``(x, y, ψ, φ)`` for every UAV of the formulation: position in
+    m (world frame, x east, y north), heading ψ in rad **counter-clockwise from +x**, bank
+    φ in rad, **φ > 0 turning right** (ψ̇ = −(g/v)·tan φ, eq. 2.3). The target fields hold
+    the latest sighting by any UAV (eq. 5.17): position m, heading rad (counter-clockwise
+    from +x), speed m/s, time of the sighting s; when ``target_visible`` is True they are
+    the current measurement. All units SI, angles radians (docs/conventions.md).
     """
 
-    t: float
-    uavs: np.ndarray
+    t: float  # s since the start of the run
+    uavs: np.ndarray  # (n, 4) x m, y m, ψ rad (CCW from +x), φ rad (> 0 turns right)
     visible: np.ndarray  # (n,) bool, per UAV
     target_visible: bool
-    target_xy: np.ndarray  # (2,)
-    target_heading: float
-    target_speed: float
-    target_seen_t: float
+    target_xy: np.ndarray  # (2,) m
+    target_heading: float  # rad, counter-clockwise from +x
+    target_speed: float  # m/s
+    target_seen_t: float  # s
 
     @property
     def target_age(self) -> float:
@@ -81,12 +84,21 @@ class Observation:
 class Decision:
     """Bank commands for the planner's UAVs, plus diagnostics.
 
+    ``bank`` is one commanded bank angle φ per UAV the planner commands (in the order of
+    ``Context.uav_indices``; a float for one UAV), in rad: **φ > 0 turns right**
+    (clockwise, ψ̇ = −(g/v)·tan φ, eq. 2.3), φ < 0 left; the aircraft reaches it at its
+    roll-rate limit, clipped to ±φ_max. To turn toward a target to the left (bearing error
+    ``atan2(dy, dx) − ψ`` > 0, ψ counter-clockwise from +x), command a negative bank.
+
     ``info`` may carry anything JSON-able; the simulator sums the integer counters
     ``solver_failures``, ``fallbacks`` and ``safety_overrides`` into the run metrics, and
-    records ``status``, ``iterations`` and ``cost`` per decision when present.
+    records ``status``, ``iterations`` and ``cost`` per decision when present. The run is
+    judged by metrics whose directions are in docs/conventions.md: ``score`` (V_is,
+    5.5.1) lower is better, ``visibility_ratio`` (τ_vis, 3.4.1) higher is better,
+    ``nfz_incursions`` must be 0.
     """
 
-    bank: np.ndarray | float
+    bank: np.ndarray | float  # rad, > 0 turns right
     info: Mapping[str, Any] = field(default_factory=dict)
 
 

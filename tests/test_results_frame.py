@@ -120,3 +120,20 @@ def test_log_to_frame_matches_the_log_and_the_metrics():
     for m in ("visibility_ratio", "vis_loss_s", "score", "nfz_incursions"):
         assert again[m] == pytest.approx(res.metrics[m])
     assert len(log.to_frame(decisions=True)) == res.metrics["n_decisions"]
+
+
+def test_conventions_doc_lists_every_printed_metric_and_the_sign_holds():
+    from pathlib import Path
+
+    from mpctrack.experiments.report import CONVENTIONS, RUN_METRICS
+    from mpctrack.sim.build import aircraft_of
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "conventions.md").read_text()
+    for m in set(CONVENTIONS) | set(RUN_METRICS):
+        assert re.search(rf"^\| [^|]*`{m}`", doc, re.M), m
+    # φ > 0 turns right: from heading +x the UAV drifts to −y and ψ decreases
+    ac = aircraft_of(load_formulation(find_formulation("demo-arena")))[0]
+    state = np.array([0.0, 0.0, 0.0, 0.3])
+    for _ in range(10):
+        state = ac.step_array(state, np.array(0.3), 0.5)
+    assert state[1] < 0 and state[2] < 0

@@ -42,7 +42,10 @@ CONVENTIONS: dict[str, tuple[str, str]] = {
     "visibility_ratio": ("%", "higher is better"),
     "vis_loss_s": ("s", "lower is better"),
     "score": ("", "lower is better"),
+    "score_thesis_flags": ("", "lower is better"),
+    "lost_pct": ("", "lower is better"),
     "flags": ("", "lower is better"),
+    "thesis_flags": ("", "lower is better"),
     "nfz_incursions": ("", "must be 0"),
     "min_nfz_clearance_m": ("m", "higher is safer; < 0 inside a NFZ"),
     "decision_ms_median": ("ms", "lower is faster"),
@@ -53,7 +56,8 @@ CONVENTIONS: dict[str, tuple[str, str]] = {
     "safety_overrides": ("", "NFZ guard corrections; fewer is better"),
 }
 
-RUN_METRICS = ("visibility_ratio", "vis_loss_s", "score", "flags", "nfz_incursions",
+RUN_METRICS = ("visibility_ratio", "vis_loss_s", "score", "flags", "score_thesis_flags",
+               "thesis_flags", "nfz_incursions",
                "min_nfz_clearance_m", "decision_ms_median", "decision_ms_p95",
                "realtime_factor", "solver_failures", "fallbacks", "safety_overrides")
 
