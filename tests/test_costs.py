@@ -127,17 +127,32 @@ def test_closed_forms() -> None:
 @settings(max_examples=50, deadline=None)
 @given(vals=st.lists(coord, min_size=4, max_size=4))
 def test_shadow_terms_match_a_plain_loop(vals: list[float]) -> None:
-    """Eq. (5.5) and (5.15) against a loop over :func:`geometry.shadow_centre`."""
+    """Eq. (5.5) and (5.15) against a plain loop whose shadow centre is written here from
+    eqs. (5.3)–(5.4), not taken from the code under test: the obstacle O lies on the
+    segment from the UAV P to the shadow centre S with |PO| = c1·|OS| (c1 = 3), i.e.
+    S = O + (O − P)/c1."""
     x, y, tx, ty = vals
     total, closest = 0.0, math.inf
     for ox, oy in SCENE.occ_centers:
-        sx, sy = shadow_centre(x, y, ox, oy, 3.0)
+        sx, sy = ox + (ox - x) / 3.0, oy + (oy - y) / 3.0
         d = math.hypot(tx - sx, ty - sy)
         total += max(30.0 - d, 0.0) ** 2
         closest = min(closest, d)
     assert costs.shadow_cost(x, y, tx, ty, SCENE.occ_centers, 30.0) == pytest.approx(total)
     assert costs.shadow_attraction_cost(tx, ty, x, y, SCENE.occ_centers, 10.0) == \
         pytest.approx(max(closest - 10.0, 0.0) ** 2)
+
+
+@settings(max_examples=30, deadline=None)
+@given(vals=st.lists(coord, min_size=4, max_size=4), c1=st.floats(0.5, 10.0))
+def test_shadow_centre_is_eq_5_4(vals: list[float], c1: float) -> None:
+    """Eq. (5.3): O divides P→S in the ratio c1 : 1 (collinear, |PO| = c1·|OS|)."""
+    x, y, ox, oy = vals
+    sx, sy = shadow_centre(x, y, ox, oy, c1)
+    assert sx == pytest.approx(ox + (ox - x) / c1, abs=1e-9)
+    assert sy == pytest.approx(oy + (oy - y) / c1, abs=1e-9)
+    assert math.hypot(ox - x, oy - y) == pytest.approx(c1 * math.hypot(sx - ox, sy - oy),
+                                                       abs=1e-6)
 
 
 def test_smooth_hinge_is_close_and_smooth() -> None:

@@ -1,20 +1,18 @@
-"""Four-hour missions (dt = 0.5 s: 28 800 steps, 14 400 decisions) with every fast
-planner: each finishes and its memory stays bounded.
+"""Long missions (dt = 0.5 s, a decision every 2nd step) with every registered planner:
+each finishes and its memory stays bounded.
 
-*Fast* is measured, not listed: a planner is fast when the p95 of its decisions' CPU
-time over the mission's first target lap (the first 7 %: 1 008 decisions, the whole
-geometry once) is under ``FAST_MS`` = 1 ms; a 10 s probe on the same world
-(:func:`scenarios.long_world`) first screens out those whose median is already over.
-Measured here: the reactive planners, the teams of them, greedy and A* 0.05–0.35 ms;
-LTV-MPC 1.8 ms (its four-hour mission alone takes ~50 s); NMPC and the board games
-5–160 ms (median). 1 ms rather than the issue's example of 2 ms keeps the selection a
-factor of five away from either side and the suite within its budget. The others are
-reported as not fast (skipped with their measured time).
+Coverage is fixed by name, not measured, so it is the same on every machine (issue 18):
+the planners of ``FOUR_HOUR`` — the reactive ones, greedy, A* and the teams of them,
+0.05–0.35 ms per decision — fly four hours (28 800 steps, 14 400 decisions); every other
+planner (NMPC, LTV-MPC, the board games: 2–160 ms per decision), and any planner
+registered later, flies ``SHORT_S`` = 10 minutes (600 decisions) on the same world rather
+than being skipped.
 
 Memory: the simulator preallocates its log, so after the first 10 % of the mission the
 resident set (sampled at 24 decisions, after ``gc.collect`` and ``malloc_trim``) may
 grow only as the log's pages are first touched: by at most the log's size plus
-``RSS_SLACK`` (4 MiB). A leak of ≥ 0.4 KB per decision (≥ 5.5 MiB) fails it.
+``RSS_SLACK`` (4 MiB). A leak of ≥ 0.4 KB per decision (≥ 5.5 MiB over four hours) fails
+it.
 
 The missions run two at a time in spawned worker processes (CI has two cores), each in a
 fresh interpreter so that one mission's memory does not blur another's.
@@ -31,7 +29,6 @@ import numpy as np
 import pytest
 import scenarios as sc
 
-from mpctrack import load_formulation, simulate
 from mpctrack.problem import registry
 
 PLANNERS = list(registry.planners())
@@ -46,30 +43,22 @@ def _print_ledger(request):
     sc.report(request.config, LEDGER.lines())
 
 
-FAST_MS = 1.0  # see the module docstring
+FOUR_HOUR = frozenset({"circle", "rose", "spiral", "spiral-in", "target-aim", "random-arcs",
+                       "two-arcs", "greedy", "astar", "hierarchical", "leader-random"})
+SHORT_S = 600.0
+
+
+def mission_s(kind: str) -> float:
+    return MISSION_S if kind in FOUR_HOUR else SHORT_S
 
 
 @pytest.fixture(scope="module")
-def screened(tmp_path_factory):
-    """Median decision time (ms) of every planner on a 10 s probe of the long world
-    (first decision excluded): planners above ``FAST_MS`` are not fast, the others are
-    candidates whose mission checks its own first lap."""
-    d = tmp_path_factory.mktemp("probe")
-    out = {}
-    for kind in PLANNERS:
-        form = load_formulation(sc.write_formulation(d, sc.long_world(kind, 10.0), kind))
-        out[kind] = float(np.median(simulate(form).log.decision_ms[1:]))
-    return out
-
-
-@pytest.fixture(scope="module")
-def missions(screened):
-    """Submit every candidate's four-hour mission to two worker processes at once."""
+def missions():
+    """Submit every planner's mission to two worker processes at once."""
     tmp = tempfile.TemporaryDirectory()
     pool = ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("spawn"))
-    futures = {k: pool.submit(sc.long_mission, k, MISSION_S, tmp.name, fast_ms=FAST_MS,
-                              check_frac=0.07)
-               for k in PLANNERS if screened[k] < FAST_MS}
+    futures = {k: pool.submit(sc.long_mission, k, mission_s(k), tmp.name)
+               for k in sorted(PLANNERS, key=lambda k: k in FOUR_HOUR)}
     yield futures
     pool.shutdown(cancel_futures=True)
     tmp.cleanup()
@@ -77,22 +66,15 @@ def missions(screened):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", PLANNERS)
-def test_four_hour_mission_finishes_with_bounded_memory(kind, screened, missions):
+def test_long_mission_finishes_with_bounded_memory(kind, missions):
     LEDGER.tried[kind] += 1
-    why = f"decision median {screened[kind]:.2f} ms on a 10 s probe"
-    if kind in missions:
-        r = missions[kind].result(timeout=1800)
-        if "not_fast" in r:
-            why = f"decision p95 {r['not_fast']:.2f} ms over the mission's first " \
-                  f"{r['checked']} decisions"
-    if kind not in missions or "not_fast" in r:
-        LEDGER.notes[kind].append(f"not fast: {why} (limit {FAST_MS:g} ms)")
-        pytest.skip(f"not a fast planner: {why} (limit {FAST_MS:g} ms)")
-    why = f"p95 {r['p95_first']:.2f} ms over the first lap"
+    duration = mission_s(kind)
+    r = missions[kind].result(timeout=1800)
     LEDGER.accepted[kind] += 1
+    why = f"{duration / 3600:g} h, p95 {r['p95_first']:.2f} ms over the first decisions"
     m = r["metrics"]
-    assert r["steps"] == r["n_steps"] == int(MISSION_S / 0.5)
-    assert m["duration_s"] == MISSION_S and r["t_last"] == MISSION_S - 0.5
+    assert r["steps"] == r["n_steps"] == int(duration / 0.5)
+    assert m["duration_s"] == duration and r["t_last"] == duration - 0.5
     assert m["n_decisions"] == r["steps"] // 2  # one planner instance, every 2nd step
     samples = r["rss"]
     assert len(samples) >= 20, samples

@@ -7,12 +7,12 @@ its full-bank escape loops (bank-rate transient included) stay clear of every NF
 R_cr, and the NFZs are more than 2ρ_min apart.
 
 Each planner first meets the canonical trap (its target waiting under a NFZ straight
-ahead), then hypothesis-drawn random worlds: circle and polygon NFZs (one across the
-UAV's path), occluders, roads or none, one or two UAVs, every target behaviour, 20–60 s.
-Random worlds are run for ``MPCTRACK_NFZ_BUDGET_S`` seconds per planner (default: 20 s
-shared by the whole registry under the "ci" hypothesis profile, 120 s each under "long"),
-at least one and at most the profile's ``max_examples``; drawn examples past the budget
-are not run and not counted as tried.
+ahead), then ``WORLDS`` random worlds drawn from fixed seeds: circle and polygon NFZs (one
+across the UAV's path), occluders, roads or none, one or two UAVs, every target behaviour.
+The count is fixed, not a time budget, so every machine runs the same worlds (issue 18):
+``MPCTRACK_NFZ_WORLDS`` per planner (default 2 in CI; the long profile sets 1000). The
+runs last 20–40 s; the planners of ``SLOW`` (10–100 ms per decision) fly 20 s ones rather
+than being skipped.
 A planner whose factory refuses a scenario (ConfigValueError → FormulationError on a
 ``planners.*`` field) is not tested on it: the refusal and its reason are counted in the
 ledger printed at the end, and a planner that accepts no scenario at all fails.
@@ -26,14 +26,12 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-import time
+import zlib
 from pathlib import Path
 
 import numpy as np
 import pytest
 import scenarios as sc
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 from mpctrack import load_formulation, simulate
 from mpctrack.dynamics.models import arc_step, turn_rate
@@ -45,10 +43,8 @@ PLANNERS = list(registry.planners())
 # Planners of other engineers with a known incursion: kind → reason (xfail, strict).
 KNOWN_INCURSIONS: dict[str, str] = {}
 
-PROFILE = settings().max_examples
-# seconds of random worlds per planner: a CI total shared by the registry, or as given
-BUDGET_S = float(os.environ.get("MPCTRACK_NFZ_BUDGET_S", 0) or
-                 (20.0 / max(1, len(PLANNERS)) if PROFILE <= 100 else 120.0))
+WORLDS = int(os.environ.get("MPCTRACK_NFZ_WORLDS", "2"))
+SLOW = frozenset({"nmpc", "board-nash", "board-mixed", "board-team-mixed"})
 
 LEDGER = sc.Ledger("NFZ invariant ([n close]: runs that came within R_cr + 20 m of a NFZ)")
 
@@ -120,17 +116,16 @@ def run_checked(kind: str, data: dict, seed: int, directory: Path) -> dict | Non
     return m
 
 
-@st.composite
-def scenario_params(draw, kind: str):
-    flavour = draw(st.sampled_from(sc.scenario_flavours(kind)))
-    return {
-        "seed": draw(st.integers(0, 2**32 - 1)),
-        "flavour": flavour,
-        "n_nfz": draw(st.integers(1, 5)),
-        "duration": draw(st.sampled_from([20.0, 30.0, 40.0, 60.0])),
-        "target": draw(st.sampled_from(sc.target_behaviours(flavour["roads"]))),
-        "run_seed": draw(st.integers(0, 1000)),
-    }
+def world_params(kind: str, i: int) -> dict:
+    """The ``i``-th random world of planner ``kind``: a fixed seed, same on every machine."""
+    rng = np.random.default_rng([18, zlib.crc32(kind.encode()), i])
+    flavours = sc.scenario_flavours(kind)
+    flavour = flavours[i % len(flavours)]
+    behaviours = sc.target_behaviours(flavour["roads"])
+    duration = 20.0 if kind in SLOW else float(rng.choice([20.0, 30.0, 40.0]))
+    return {"rng": rng, "flavour": flavour, "n_nfz": int(rng.integers(1, 6)),
+            "duration": duration, "target": behaviours[int(rng.integers(len(behaviours)))],
+            "run_seed": int(rng.integers(0, 1001))}
 
 
 def _marks(kind: str) -> list:
@@ -141,33 +136,18 @@ def _marks(kind: str) -> list:
 
 @pytest.mark.parametrize("kind", [pytest.param(k, marks=_marks(k)) for k in PLANNERS])
 def test_no_planner_enters_a_no_fly_zone(kind):
-    deadline = time.perf_counter() + BUDGET_S
-    count = {"drawn": 0, "run": 0, "failed": False}
     with tempfile.TemporaryDirectory() as tmp:
         directory = Path(tmp)
         # the canonical trap, in the first flavour the planner accepts
         for flavour in sc.scenario_flavours(kind):
             if run_checked(kind, sc.head_on(kind, **flavour), 0, directory) is not None:
                 break
-
-        @settings(max_examples=PROFILE, suppress_health_check=list(HealthCheck))
-        @given(scenario_params(kind))
-        def random_worlds(p):
-            count["drawn"] += 1
-            if count["run"] and not count["failed"] and time.perf_counter() > deadline:
-                return  # budget spent: drawn, not run (the ledger counts runs only)
-            count["run"] += 1
-            rng = np.random.default_rng(p["seed"])
-            data = sc.random_scenario(rng, kind, duration=p["duration"], target=p["target"],
-                                      n_nfz=p["n_nfz"], **p["flavour"])
-            try:
-                run_checked(kind, data, p["run_seed"], directory)
-            except BaseException:
-                count["failed"] = True  # shrink and replay without the budget
-                raise
-
-        random_worlds()
-    LEDGER.notes[kind].append(f"{count['run']} random worlds run of {count['drawn']} drawn")
+        for i in range(WORLDS):
+            p = world_params(kind, i)
+            data = sc.random_scenario(p["rng"], kind, duration=p["duration"],
+                                      target=p["target"], n_nfz=p["n_nfz"], **p["flavour"])
+            run_checked(kind, data, p["run_seed"], directory)
+    LEDGER.notes[kind].append(f"{WORLDS} random worlds")
     assert LEDGER.accepted[kind] >= 1, \
         f"{kind} accepted none of {LEDGER.tried[kind]} scenarios: " \
         f"{dict(LEDGER.rejected[kind])} — extend tests/scenarios.py for what it needs"

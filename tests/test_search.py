@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import os
 
 import numpy as np
 import pytest
@@ -59,45 +60,84 @@ def exhaustive(state, banks, n, stage, weights, step_s=2.0) -> tuple[float, np.n
     return float(costs.min()), costs
 
 
-@pytest.mark.parametrize("seed", range(8))
-@pytest.mark.parametrize("heuristic", ["reach", "zero"])
+# Seeds sized by count: the heuristic's admissibility on every node of the tree is cheap
+# (one enumeration per seed), so it gets many seeds; an inadmissible bound on one term
+# shows on a few percent of them (issue 18). MPCTRACK_SEARCH_SEEDS raises both counts.
+ADMISSIBLE_SEEDS = int(os.environ.get("MPCTRACK_SEARCH_SEEDS", "300"))
+OPTIMAL_SEEDS = max(24, ADMISSIBLE_SEEDS // 6)
+
+
+def tree_costs_to_go(state, banks, n, stage, weights, step_s=2.0):
+    """Every node of the depth-n tree: positions (per depth, (b**d, 2)) and the cheapest
+    weighted cost from it to the end, by enumerating all b**n bank sequences."""
+    b = len(banks)
+    seqs = np.array(list(itertools.product(range(b), repeat=n)))  # lexicographic
+    states = rollout(AC, state, banks[seqs], step_s)  # (b**n, n, 4)
+    wj = stage(states, np.arange(n)) * weights  # (b**n, n)
+    suffix = np.cumsum(wj[:, ::-1], axis=1)[:, ::-1]  # suffix[:, d] = sum_{j>=d} w_j J_j
+    nodes, togo = [state[None, :2]], [np.array([suffix[:, 0].min()])]
+    for d in range(1, n):
+        per_prefix = suffix[:, d].reshape(b**d, b ** (n - d))
+        togo.append(per_prefix.min(axis=1))
+        nodes.append(states[:, d - 1, :2].reshape(b**d, b ** (n - d), 2)[:, 0])
+    return nodes, togo, float(wj.sum(axis=1).min())
+
+
+def test_reach_heuristic_is_admissible_at_every_node() -> None:
+    """h(node) ≤ the true cheapest cost-to-go at every node of depth 0..N−1, on
+    ``ADMISSIBLE_SEEDS`` random problems (every cost term active, half with a partner)."""
+    b, n = 5, 4
+    banks = bank_values(AC.bank_max, b)
+    worst = []
+    for seed in range(ADMISSIBLE_SEEDS):
+        state, stage, weights, h = random_problem(seed, n, partner=seed % 2 == 1)
+        nodes, togo, _ = tree_costs_to_go(state, banks, n, stage, weights)
+        for d, (pos, cost) in enumerate(zip(nodes, togo, strict=True)):
+            excess = h(pos, np.full(len(pos), d)) - cost
+            if excess.max() > 1e-9:
+                worst.append((seed, d, float(excess.max())))
+    assert not worst, f"inadmissible (seed, depth, h − cost-to-go): {worst[:10]}"
+
+
+def test_reach_heuristic_is_not_trivial() -> None:
+    """Not vacuous: h is positive (so it prunes) at a good share of the nodes."""
+    b, n = 5, 4
+    banks = bank_values(AC.bank_max, b)
+    positive = total = 0
+    for seed in range(20):
+        state, stage, weights, h = random_problem(seed, n, partner=seed % 2 == 1)
+        nodes, _, _ = tree_costs_to_go(state, banks, n, stage, weights)
+        for d, pos in enumerate(nodes):
+            v = h(pos, np.full(len(pos), d))
+            positive += int(np.sum(v > 1e-6))
+            total += len(v)
+    assert positive > 0.2 * total
+
+
 @pytest.mark.parametrize("batch", [1, 16])
-def test_astar_equals_exhaustive_enumeration(seed: int, heuristic: str, batch: int) -> None:
+def test_astar_equals_exhaustive_enumeration(batch: int) -> None:
+    """A* with the reach heuristic (and with none) finds the enumerated optimum on
+    ``OPTIMAL_SEEDS`` random problems; the sequence and states it returns cost that much."""
     b, n = 5, 4
-    state, stage, weights, h = random_problem(seed, n, partner=seed % 2 == 1)
     banks = bank_values(AC.bank_max, b)
-    seq, states, cost, expansions, status = astar_search(
-        AC, state, banks, n, 2.0, stage, weights, h if heuristic == "reach" else None,
-        max_expansions=10_000, batch=batch)
-    best, _ = exhaustive(state, banks, n, stage, weights)
-    assert status == "optimal"
-    assert cost == pytest.approx(best, rel=1e-12, abs=1e-9)
-    # the returned sequence and states are the ones that cost that much
-    again = rollout(AC, state, banks[np.array(seq)][None], 2.0)
-    np.testing.assert_allclose(states, again[0])
-    assert float(stage(again, np.arange(n))[0] @ weights) == pytest.approx(cost, abs=1e-9)
-    assert expansions <= sum(b**k for k in range(n))
-
-
-@pytest.mark.parametrize("seed", range(6))
-def test_reach_heuristic_is_admissible(seed: int) -> None:
-    """h never exceeds the true cheapest cost-to-go, at the root and at depth 1 and 2."""
-    b, n = 5, 4
-    state, stage, weights, h = random_problem(seed, n, partner=seed % 2 == 0)
-    banks = bank_values(AC.bank_max, b)
-    best, _ = exhaustive(state, banks, n, stage, weights)
-    assert h(state[None, :2], np.zeros(1, int))[0] <= best + 1e-9
-    for depth in (1, 2):
-        for prefix in itertools.product(range(b), repeat=depth):
-            node = rollout(AC, state, banks[np.array(prefix)][None], 2.0)[0, -1]
-            g = float(stage(rollout(AC, state, banks[np.array(prefix)][None], 2.0),
-                            np.arange(depth))[0] @ weights[:depth])
-            # cost-to-go from the node: all completions
-            rest = np.array(list(itertools.product(range(b), repeat=n - depth)))
-            full = np.concatenate([np.tile(prefix, (len(rest), 1)), rest], axis=1)
-            total = stage(rollout(AC, state, banks[full], 2.0), np.arange(n)) @ weights
-            togo = float(total.min()) - g
-            assert h(node[None, :2], np.array([depth]))[0] <= togo + 1e-9
+    wrong = []
+    for seed in range(OPTIMAL_SEEDS):
+        state, stage, weights, h = random_problem(seed, n, partner=seed % 2 == 1)
+        _, _, best = tree_costs_to_go(state, banks, n, stage, weights)
+        for heuristic in (h, None) if seed % 4 == 0 else (h,):
+            seq, states, cost, expansions, status = astar_search(
+                AC, state, banks, n, 2.0, stage, weights, heuristic, max_expansions=10_000,
+                batch=batch)
+            assert status == "optimal"
+            if not cost == pytest.approx(best, rel=1e-12, abs=1e-9):
+                wrong.append((seed, heuristic is not None, cost - best))
+                continue
+            again = rollout(AC, state, banks[np.array(seq)][None], 2.0)
+            np.testing.assert_allclose(states, again[0])
+            assert float(stage(again, np.arange(n))[0] @ weights) == pytest.approx(cost,
+                                                                                  abs=1e-9)
+            assert expansions <= sum(b**k for k in range(n))
+    assert not wrong, f"A* not optimal (seed, with h, cost − optimum): {wrong}"
 
 
 def test_budget_returns_the_incumbent_and_says_so() -> None:

@@ -284,25 +284,29 @@ def _probe(kind: str, workdir: Path, mp: pytest.MonkeyPatch):
 def _params():
     out = []
     for kind in PLANNERS:
-        for mode in MODES:
-            reason = KNOWN_FAULT_BUGS.get((kind, mode))
-            marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
-            out.append(pytest.param(kind, mode, marks=marks, id=f"{kind}-{mode}"))
+        bugs = {m: r for (k, m), r in KNOWN_FAULT_BUGS.items() if k == kind}
+        marks = [pytest.mark.xfail(strict=True, reason="; ".join(bugs.values()))] if bugs else []
+        out.append(pytest.param(kind, marks=marks, id=kind))
     return out
 
 
-@pytest.mark.parametrize("kind,mode", _params())
-def test_solver_faults_mid_run_are_survived_and_counted(kind, mode, workdir, monkeypatch):
+@pytest.mark.parametrize("kind", _params())
+def test_solver_faults_mid_run_are_survived_and_counted(kind, workdir, monkeypatch):
+    """One case per planner. A planner that calls a solver meets each fault mode in turn;
+    one that calls none (its probe counted no call to any patched library) must report
+    no solver failure and no fallback — one case, not one per fault mode (issue 18)."""
     form, probe, base = _probe(kind, workdir, monkeypatch)
     if probe.n == 0:
         assert base.metrics["solver_failures"] == 0
+        assert base.metrics.get("fallbacks", 0) == 0
         return
     per_decision = probe.n / max(1, len(probe.infos))
     first = int(probe.n * 0.3)  # about a third into the run
     count = max(1, int(math.ceil(2 * per_decision)))  # about two decisions' worth
-    inj = Injector(mode, first, count)
-    res = _run(form, monkeypatch, inj)
-    _check_faulted_run(kind, form, res, inj, mode)
+    for mode in MODES:
+        inj = Injector(mode, first, count)
+        res = _run(form, monkeypatch, inj)
+        _check_faulted_run(kind, form, res, inj, mode)
 
 
 # ---------------------------------------------------- the planners that must optimise

@@ -1,0 +1,140 @@
+"""Tests written against the survivors of mutation testing (issue 18,
+``benchmarks/mutation.py``): each states a property the suite did not pin down before.
+References are written here, independently of the code under test."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mpctrack.games.solvers import GameSolverError, solve_zero_sum
+from mpctrack.games.solvers import zero_sum as zs
+from mpctrack.sim.metrics import compute_metrics, deterministic, rising_edges
+
+
+# ------------------------------------------------------------------------ metrics
+def entries_by_loop(clearance: np.ndarray) -> int:
+    """Times any UAV goes from outside (≥ 0) to inside (< 0) a zone, a run that starts
+    inside counting once: a plain loop over steps and UAVs."""
+    count = 0
+    for u in range(clearance.shape[1]):
+        inside = False
+        for c in clearance[:, u]:
+            if c < 0 and not inside:
+                count += 1
+            inside = c < 0
+    return count
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_incursions_and_flags_are_counted_once_per_entry(seed: int) -> None:
+    """Each entry counts, a long stay inside counts once (not once per step, not once per
+    run); flags likewise for the flag margin (5.5.1)."""
+    rng = np.random.default_rng(seed)
+    k, n = int(rng.integers(1, 40)), int(rng.integers(1, 4))
+    clr = rng.choice([-5.0, -0.0 - 1e-9, 0.0, 3.0, 19.999, 20.0, 50.0], size=(k, n))
+    vis = rng.random(k) < 0.6
+    m = compute_metrics(vis, clr, np.ones(3), dt=0.5, flag_margin=20.0, wall_s=1.0)
+    assert m["nfz_incursions"] == entries_by_loop(clr)
+    assert m["flags"] == entries_by_loop(clr - 20.0)
+    assert rising_edges(clr < 0) == entries_by_loop(clr)
+    lost = 0.5 * float(np.sum(~vis))
+    assert m["vis_loss_s"] == pytest.approx(lost)
+    assert m["visibility_ratio"] == pytest.approx(float(np.mean(vis)))
+    assert m["score"] == pytest.approx(100 * lost / (0.5 * k) + m["flags"])
+    assert m["min_nfz_clearance_m"] == pytest.approx(float(clr.min()))
+    assert m["duration_s"] == pytest.approx(0.5 * k)
+
+
+def test_rising_edges_edge_cases() -> None:
+    assert rising_edges(np.zeros(0, bool)) == 0
+    assert rising_edges(np.array([True])) == 1
+    assert rising_edges(np.array([False, True, True, False, True])) == 2
+    assert rising_edges(np.array([[True, False, True]])) == 2  # one step, three UAVs
+    assert rising_edges([0, 1, 0, 1]) == 2  # any truthy array
+
+
+def test_flags_off_without_a_margin_and_empty_runs() -> None:
+    clr = np.array([[5.0], [-1.0], [5.0]])
+    m = compute_metrics(np.ones(3, bool), clr, np.zeros(0), 1.0, 0.0, 2.0)
+    assert m["flags"] == 0 and m["nfz_incursions"] == 1
+    assert m["score"] == 0.0
+    assert m["decision_ms_median"] == 0.0 and m["decision_ms_p95"] == 0.0
+    assert m["n_decisions"] == 0
+    assert m["realtime_factor"] == pytest.approx(3.0 / 2.0)
+    empty = compute_metrics(np.zeros(0, bool), np.zeros((0, 1)), np.zeros(0), 1.0, 5.0, 1.0)
+    assert empty["visibility_ratio"] == 0.0 and empty["score"] == 0.0
+    assert empty["min_nfz_clearance_m"] is None
+    m = compute_metrics(np.ones(2, bool), clr[:2], np.ones(2), 1.0, 0.0, 0.0,
+                        counters={"fallbacks": 3})
+    assert m["fallbacks"] == 3 and m["realtime_factor"] == pytest.approx(2.0 / 1e-9)
+
+
+def test_deterministic_drops_exactly_the_timing_keys() -> None:
+    m = compute_metrics(np.ones(4, bool), np.full((4, 1), 9.0), np.array([1.0, 2.0]), 0.5,
+                        5.0, 0.1)
+    d = deterministic(dict(m, wall_s=1.0))
+    assert set(m) - set(d) == {"decision_ms_median", "decision_ms_p95", "realtime_factor"}
+    assert "wall_s" not in d and d["flags"] == m["flags"]
+
+
+# ---------------------------------------------------------------- zero-sum solver
+def test_equilibrium_gap_is_the_best_response_gap() -> None:
+    A = np.array([[3.0, -1.0, 0.5], [-2.0, 4.0, 1.0]])
+    x, y = np.array([0.25, 0.75]), np.array([0.2, 0.3, 0.5])
+    best_row = max(float(A[i] @ y) for i in range(2))
+    best_col = min(float(x @ A[:, j]) for j in range(3))
+    assert zs._equilibrium_gap(A, x, y) == pytest.approx(best_row - best_col, abs=1e-15)
+    assert zs._gap_tolerance(A) == pytest.approx(4e-6)
+    assert zs._gap_tolerance(A / 100) == pytest.approx(1e-6)
+
+
+@pytest.mark.parametrize("eps", [2e-5, 1e-3])
+def test_a_slightly_wrong_equilibrium_is_not_accepted(monkeypatch, eps: float) -> None:
+    """Strategies a little off the equilibrium (gap ≥ 2e-5 > the 1e-6 tolerance) from
+    both LPs raise: a loosened tolerance would let them through."""
+    A = np.array([[2.0, -1.0], [-1.0, 1.0]])  # x* = (0.4, 0.6), y* = (0.4, 0.6), v = 0.2
+    off = np.array([0.4 + eps, 0.6 - eps])
+    monkeypatch.setattr(zs, "_cvxpy_row_lp", lambda M, solver: (off, off, 0.2))
+    assert zs._equilibrium_gap(A, off, off) > zs._gap_tolerance(A)
+    with pytest.raises(GameSolverError):
+        solve_zero_sum(A)
+
+
+def test_column_lp_whose_value_disagrees_is_rejected(monkeypatch) -> None:
+    """The fallback's value must match the row LP's: equal strategies, values apart."""
+    A = np.array([[2.0, -1.0], [-1.0, 1.0]])
+    real, calls = zs._cvxpy_row_lp, []
+
+    def wrong(M, solver):
+        x, y, v = real(M, solver)
+        calls.append(1)
+        if len(calls) == 1:
+            return x, np.array([1.0, 0.0]), v  # bad duals: forces the column LP
+        return x, y, v + 1e-3  # column LP's value off
+
+    monkeypatch.setattr(zs, "_cvxpy_row_lp", wrong)
+    with pytest.raises(GameSolverError):
+        solve_zero_sum(A)
+
+
+def test_normalise_clips_and_rejects() -> None:
+    np.testing.assert_allclose(zs._normalise(np.array([-0.1, 1.0, 3.0]), "x"),
+                               [0.0, 0.25, 0.75])
+    for bad in (np.zeros(3), np.array([-1.0, -2.0]), np.array([np.inf, 1.0])):
+        with pytest.raises(GameSolverError):
+            zs._normalise(bad, "x")
+
+
+def test_linprog_zero_sum_matches_the_closed_form() -> None:
+    """2×2 without a saddle: v = (ad − bc)/(a − b − c + d), x₁ = (d − c)/(a − b − c + d),
+    y₁ = (d − b)/(a − b − c + d)."""
+    a, b, c, d = 3.0, -2.0, -1.0, 2.0
+    x, y, v = zs._linprog_zero_sum(np.array([[a, b], [c, d]]))
+    den = a - b - c + d
+    assert v == pytest.approx((a * d - b * c) / den, abs=1e-9)
+    assert x[0] == pytest.approx((d - c) / den, abs=1e-9)
+    assert y[0] == pytest.approx((d - b) / den, abs=1e-9)
+    assert math.isclose(x.sum(), 1.0) and math.isclose(y.sum(), 1.0)
