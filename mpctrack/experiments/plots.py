@@ -1,8 +1,18 @@
 """Matplotlib figures (Agg backend: files only, no screen needed).
 
-:func:`trajectory` draws one run like thesis Fig. 4.9: the world (NFZs with their safety
-blanket, occluders, roads), the target path, and each UAV path drawn where the team sees
-the target and marked with red dots where it does not.
+:func:`trajectory` draws one run like thesis Fig. 4.9: the whole world (its bounds, every
+NFZ with its safety blanket, every occluder, roads), the target path, and each UAV path
+drawn where the team sees the target and marked with red dots where it does not, with
+start (●) and end (■) markers; every kind of thing drawn has a legend entry.
+
+Side by side: every figure function that draws into one axes takes ``ax=`` (and
+:func:`visibility_timeline` ``axes=(top, bottom)``) and then draws there instead of making
+its own figure; save the figure yourself with :func:`save`::
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(13, 6))
+    plots.trajectory(run_a, ax=left)
+    plots.trajectory(run_b, ax=right)
+    plots.save(fig, "a-vs-b.png")
 """
 
 from __future__ import annotations
@@ -16,7 +26,8 @@ import matplotlib.ticker
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.patches import Circle, Polygon  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Circle, Patch, Polygon, Rectangle  # noqa: E402
 
 from mpctrack.experiments.results import write_atomic  # noqa: E402
 from mpctrack.world.world import World  # noqa: E402
@@ -24,8 +35,15 @@ from mpctrack.world.world import World  # noqa: E402
 UAV_COLOURS = ("tab:blue", "tab:green", "tab:purple", "tab:orange")
 
 
-def draw_world(ax: Any, world: World) -> None:
-    """NFZs (red, dashed safety blanket), occluders (grey, darker = taller), roads."""
+def draw_world(ax: Any, world: World) -> list[Any]:
+    """The world bounds (dashed black), NFZs (red, dashed safety blanket), occluders
+    (grey, darker = taller) and roads. Returns legend handles, one per kind drawn."""
+    handles: list[Any] = []
+    x0, y0, x1, y1 = (float(v) for v in world.bounds)
+    if all(np.isfinite([x0, y0, x1, y1])):
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls="--", ec="k",
+                               lw=0.8, zorder=1))
+        handles.append(Line2D([], [], ls="--", color="k", lw=0.8, label="world bounds"))
     if world.roads is not None:
         pos = world.road_positions()
         for a, b in world.roads.edges():
@@ -33,6 +51,7 @@ def draw_world(ax: Any, world: World) -> None:
         cr = world.crossroads()
         if cr:
             ax.plot(pos[cr, 0], pos[cr, 1], "s", color="0.55", ms=3, zorder=1)
+        handles.append(Line2D([], [], color="0.75", lw=2.5, label="road"))
     for c, r in zip(world.nfz_centers, world.nfz_radii, strict=True):
         ax.add_patch(Circle(c, r, color="tab:red", alpha=0.25, zorder=2))
         if world.nfz_margin > 0:
@@ -41,6 +60,15 @@ def draw_world(ax: Any, world: World) -> None:
     for poly in world.nfz_polygons:
         ax.add_patch(Polygon(np.asarray(poly.exterior.coords), color="tab:red", alpha=0.25,
                              zorder=2))
+        if world.nfz_margin > 0:
+            blanket = poly.buffer(world.nfz_margin)
+            ax.add_patch(Polygon(np.asarray(blanket.exterior.coords), fill=False, ls="--",
+                                 ec="tab:red", lw=0.8, zorder=2))
+    if len(world.nfz_radii) or len(world.nfz_polygons):
+        handles.append(Patch(color="tab:red", alpha=0.25, label="no-fly zone"))
+        if world.nfz_margin > 0:
+            handles.append(Line2D([], [], ls="--", color="tab:red", lw=0.8,
+                                  label=f"NFZ safety margin ({world.nfz_margin:g} m)"))
     hmax = max([1.0, *world.cylinders.heights, *world.domes.heights, *world.prism_heights])
     for occ in (world.cylinders, world.domes):
         for c, r, h in zip(occ.centers, occ.radii, occ.heights, strict=True):
@@ -48,13 +76,37 @@ def draw_world(ax: Any, world: World) -> None:
     for poly, h in zip(world.prisms, world.prism_heights, strict=True):
         ax.add_patch(Polygon(np.asarray(poly.exterior.coords), color=str(0.65 - 0.4 * h / hmax),
                              zorder=3))
+    if world.n_occluders:
+        handles.append(Patch(color="0.45", label="occluder (darker = taller)"))
+    return handles
 
 
-def fit_view(ax: Any, log: Any) -> None:
-    """Equal-aspect axes framing every UAV and target position of a log."""
+def world_extent(world: World) -> np.ndarray:
+    """``(xmin, ymin, xmax, ymax)`` of the bounds and of every NFZ (with its safety
+    blanket) and occluder: what a view must hold to show the whole world."""
+    boxes = [np.asarray(world.bounds, dtype=float)]
+    margin = world.nfz_margin
+    for c, r in zip(world.nfz_centers, world.nfz_radii, strict=True):
+        boxes.append(np.array([c[0] - r - margin, c[1] - r - margin, c[0] + r + margin,
+                               c[1] + r + margin]))
+    boxes += [np.asarray(p.buffer(margin).bounds) for p in world.nfz_polygons]
+    for occ in (world.cylinders, world.domes):
+        for c, r in zip(occ.centers, occ.radii, strict=True):
+            boxes.append(np.array([c[0] - r, c[1] - r, c[0] + r, c[1] + r]))
+    boxes += [np.asarray(p.bounds) for p in world.prisms]
+    b = np.array([x for x in boxes if np.all(np.isfinite(x))])
+    return np.array([b[:, 0].min(), b[:, 1].min(), b[:, 2].max(), b[:, 3].max()])
+
+
+def fit_view(ax: Any, log: Any, world: World | None = None) -> None:
+    """Equal-aspect axes framing every UAV and target position of a log and, given the
+    world, its bounds and every NFZ and occluder."""
     allxy = np.concatenate([log.uav[:, :, :2].reshape(-1, 2), log.target[:, :2]])
     lo, hi = allxy.min(axis=0), allxy.max(axis=0)
-    pad = 0.05 * max(hi - lo) + 20
+    if world is not None:
+        ext = world_extent(world)
+        lo, hi = np.minimum(lo, ext[:2]), np.maximum(hi, ext[2:])
+    pad = 0.03 * max(hi - lo) + 10
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
     ax.set_aspect("equal")
@@ -62,33 +114,51 @@ def fit_view(ax: Any, log: Any) -> None:
 
 def trajectory(result: Any, path: str | Path | None = None, ax: Any = None,
                title: str | None = None) -> Any:
-    """Figure of one run (thesis Fig. 4.9 style); saved to ``path`` if given."""
+    """Figure of one run (thesis Fig. 4.9 style), the whole world in view; saved to
+    ``path`` if given. With ``ax=`` it draws into that axes (side-by-side figures, see the
+    module docstring) and the caller saves the figure. Returns the axes."""
     log, world = result.log, result.formulation.world
     own = ax is None
     if own:
         fig, ax = plt.subplots(figsize=(7, 7))
-    draw_world(ax, world)
-    ax.plot(log.target[:, 0], log.target[:, 1], color="k", lw=1.2, label="target", zorder=4)
-    ax.plot(*log.target[0, :2], "ko", ms=4)
+    handles = draw_world(ax, world)
+    ax.plot(log.target[:, 0], log.target[:, 1], color="k", lw=1.2, zorder=4)
+    handles.append(Line2D([], [], color="k", lw=1.2, label="target"))
     team = log.team_visible
     for i in range(log.uav.shape[1]):
         xy = log.uav[:, i, :2]
         seen = np.where(team[:, None], xy, np.nan)
-        ax.plot(seen[:, 0], seen[:, 1], color=UAV_COLOURS[i % 4], lw=1.0,
-                label=f"UAV {i + 1} (target seen)", zorder=5)
+        colour = UAV_COLOURS[i % 4]
+        ax.plot(seen[:, 0], seen[:, 1], color=colour, lw=1.0, zorder=5)
+        handles.append(Line2D([], [], color=colour, lw=1.0,
+                              label=f"UAV {i + 1} (target seen)"))
         lost = xy[~team]
         if len(lost):
             step = max(1, len(lost) // 400)
-            ax.plot(lost[::step, 0], lost[::step, 1], ".", color="tab:red", ms=3,
-                    label="target not seen" if i == 0 else None, zorder=6)
+            ax.plot(lost[::step, 0], lost[::step, 1], ".", color="tab:red", ms=3, zorder=6)
+    if (~team).any():
+        handles.append(Line2D([], [], ls="", marker=".", color="tab:red", ms=6,
+                              label="target not seen"))
+    # start ● and end ■ of every path
+    paths = [(log.target[:, :2], "k")] + [(log.uav[:, i, :2], UAV_COLOURS[i % 4])
+                                          for i in range(log.uav.shape[1])]
+    for xy, colour in paths:
+        ax.plot(*xy[0], "o", color=colour, mec="white", mew=0.8, ms=7, zorder=7)
+        ax.plot(*xy[-1], "s", color=colour, mec="white", mew=0.8, ms=7, zorder=7)
+    handles += [Line2D([], [], ls="", marker="o", color="0.3", ms=7, label="start"),
+                Line2D([], [], ls="", marker="s", color="0.3", ms=7, label="end")]
     m = result.metrics
     ax.set_title(title or f"{result.formulation.name} · {result.planner.name} · seed "
                           f"{result.seed}\nτ_vis {100 * m['visibility_ratio']:.1f}%  score "
                           f"{m['score']:.1f}  NFZ incursions {m['nfz_incursions']}", fontsize=9)
-    fit_view(ax, log)
+    fit_view(ax, log, world)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.legend(loc="upper right", fontsize=7)
+    if own:  # beside the world
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7,
+                  borderaxespad=0.0)
+    else:  # inside, so that neighbouring axes stay clear
+        ax.legend(handles=handles, loc="best", fontsize=6, framealpha=0.85)
     if own and path is not None:
         save(fig, path)
     return ax
@@ -107,10 +177,16 @@ def save(fig: Any, path: str | Path) -> Path:
     return p
 
 
-def visibility_timeline(result: Any, path: str | Path | None = None) -> Any:
-    """Cumulative visibility ratio and UAV–target distance over time (thesis Fig. 4.10)."""
+def visibility_timeline(result: Any, path: str | Path | None = None,
+                        axes: tuple[Any, Any] | None = None) -> Any:
+    """Cumulative visibility ratio and UAV–target distance over time (thesis Fig. 4.10).
+    ``axes=(top, bottom)`` draws into two existing axes (side-by-side figures); otherwise
+    a new figure, saved to ``path`` if given (returns the path, else the figure)."""
     log = result.log
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    if axes is None:
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    else:
+        fig, (a1, a2) = None, axes
     k = np.arange(1, len(log.t) + 1)
     a1.plot(log.t, np.cumsum(log.team_visible) / k, color="tab:blue", label="τ_vis so far")
     a1.fill_between(log.t, 0, log.team_visible.astype(float), step="post", color="tab:blue",
@@ -126,6 +202,8 @@ def visibility_timeline(result: Any, path: str | Path | None = None) -> Any:
     a2.legend(loc="upper right", fontsize=7)
     a1.set_title(f"{result.formulation.name} · {result.planner.name} · seed {result.seed}",
                  fontsize=9)
+    if fig is None:
+        return axes
     if path is not None:
         return save(fig, path)
     return fig
@@ -178,7 +256,7 @@ def animate(result: Any, path: str | Path, frames: int = 150, fps: int = 15) -> 
     log, world = result.log, result.formulation.world
     fig, ax = plt.subplots(figsize=(6, 6))
     draw_world(ax, world)
-    fit_view(ax, log)
+    fit_view(ax, log, world)
     n_uav = log.uav.shape[1]
     tpath, = ax.plot([], [], "k-", lw=1)
     tdot, = ax.plot([], [], "ko", ms=5)
