@@ -22,8 +22,10 @@ class GameSolution:
       when nothing was found (a tabu search that ran out of budget).
     * ``values`` - each player's expected payoff under ``strategies`` (zero-sum: the row
       player's value ``x^T A y`` and its negation); empty when nothing was found.
-    * ``status`` - ``"optimal"`` (an LP equilibrium), ``"nash"`` (a verified pure Nash
-      equilibrium, eq. 6.17-6.18 / 6.20-6.21), ``"best_joint"`` (the 6.6.4 fallback of
+    * ``status`` - ``"optimal"`` (an LP equilibrium), ``"nash"`` (a verified Nash
+      equilibrium: pure, eq. 6.17-6.18 / 6.20-6.21, or mixed from
+      :mod:`~mpctrack.games.solvers.bimatrix`), ``"support_fallback"`` (Lemke-Howson
+      failed, the enumeration's first equilibrium), ``"best_joint"`` (the 6.6.4 fallback of
       :func:`~mpctrack.games.solvers.team.cooperative_nash`), ``"minimax"`` or
       ``"budget"`` (search budget exhausted, nothing verified).
     * ``iterations`` - double-oracle iterations, tabu steps or minimax tree nodes.
