@@ -159,6 +159,7 @@ planner = "spiral"
 [sim]
 dt = 0.1
 duration = 300.0
+guard = false   # these tests are about the planners' own avoidance, not the simulator's
 [world]
 bounds = [-1000.0, -1000.0, 1000.0, 1000.0]
 nfz_margin = 5.0

@@ -62,15 +62,10 @@ def test_incursion_is_detected_between_ticks(monkeypatch):
     monkeypatch.setitem(registry._PLANNERS, "target-aim",
                         registry.Entry("target-aim", lambda ctx, o: Straight(), entry.options,
                                        entry.doc))
-    form = load_formulation(find_formulation("demo-arena"))
-    # heading west from (0, 250) at 12 m/s crosses the polygon NFZ's top band? no: pick the
-    # circle NFZ at (180, 180) r 40 by starting east of it
-    import dataclasses
-
-    uav = dataclasses.replace(form.uavs[0], position=(180.0, 290.0), heading=-np.pi / 2)
-    form2 = dataclasses.replace(form, uavs=(uav,))
-    for attr in ("path", "content_hash", "planners", "target_options", "world"):
-        object.__setattr__(form2, attr, getattr(form, attr))
+    # heading south from (180, 290) flies through the circle NFZ at (180, 180), r 40; the
+    # simulator's own guard is off, or it would turn the UAV away
+    form2 = load_formulation(find_formulation("demo-arena")).override(
+        {"uav.0.position": [180.0, 290.0], "uav.0.heading_deg": -90.0, "sim.guard": False})
     res = simulate(form2, "target-aim", duration=30)
     assert res.metrics["nfz_incursions"] == 1
     assert res.metrics["min_nfz_clearance_m"] < -39.0  # flew through the centre
@@ -81,9 +76,7 @@ def test_two_uavs_independent_instances_and_or_visibility():
 
     form = load_formulation(find_formulation("demo-arena"))
     u2 = dataclasses.replace(form.uavs[0], position=(0.0, -250.0), heading=0.0)
-    form2 = dataclasses.replace(form, uavs=(form.uavs[0], u2))
-    for attr in ("path", "content_hash", "planners", "target_options", "world"):
-        object.__setattr__(form2, attr, getattr(form, attr))
+    form2 = dataclasses.replace(form, uavs=(form.uavs[0], u2))  # same world: the start is clear
     res = simulate(form2, "random-arcs", seed=1, duration=120)
     assert res.log.uav.shape[1] == 2
     assert np.array_equal(res.log.team_visible, res.log.visible.any(axis=1))
