@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,12 @@ kind = "greedy"
 horizon = 4
 step_s = 2.0
 bank_values = 5
+predictor = "road-midpoint"
+cost = { w_e = 1.0, w_o = 10.0, w_sh = 1.0, r_min = 20.0, r_max = 120.0, eps = 10.0 }
+[planners.nmpc-x]
+kind = "nmpc"
+horizon = 4
+step_s = 2.0
 predictor = "road-midpoint"
 cost = { w_e = 1.0, w_o = 10.0, w_sh = 1.0, r_min = 20.0, r_max = 120.0, eps = 10.0 }
 [planners.ltv]
@@ -144,7 +151,9 @@ def test_performance_profile_by_hand() -> None:
 
 
 def test_unavailable_peer_is_one_line_and_the_rest_runs(sets: dict[str, Path], tmp_path: Path,
-                                                         capsys: pytest.CaptureFixture) -> None:
+                                                         capsys: pytest.CaptureFixture,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "rockit", None)  # as if not installed: import fails
     df = compare(sets["thesis"], ["a3", "rockit"], tmp_path, EXACT, figures=False)
     err = [ln for ln in capsys.readouterr().err.splitlines() if "rockit" in ln]
     assert len(err) == 1 and err[0].startswith("mpctrack: skipping rockit")
@@ -157,6 +166,33 @@ def test_do_mpc_peer_solves_the_same_instances(sets: dict[str, Path], tmp_path: 
     assert len(df) == 4 and (df["gap"] >= 0).all() and not df["failure"].any()
     # its plan is costed by the same exact J_p as every other solver's
     np.testing.assert_allclose(df["cost"], df["planner_cost"], rtol=1e-9, atol=1e-9)
+
+
+def test_rockit_peer_reaches_the_same_optimum(sets: dict[str, Path], tmp_path: Path) -> None:
+    """rockit poses our NMPC's NLP (same costs, model, horizon, NFZ slots, frozen
+    prediction): started from the same guess (the b = 3 A* plan, which chooses the basin:
+    J_p is non-convex, and from the held bank the two IPOPT runs do end in different local
+    minima on some instances), both reach the same J_p up to solver tolerance. On the
+    non-flat cost (the thesis's J_p is 0 on all four: equal but telling nothing)."""
+    pytest.importorskip("rockit")
+    same = "nmpc-x[solver=ipopt,nfz_substeps=1,greedy_init=false,astar_init=3,compile=false]"
+    df = compare(sets["nonflat"], ["rockit[astar_init=3]", same], tmp_path, EXACT,
+                 figures=False)
+    j = df.pivot(index="instance", columns="planner", values="cost")
+    assert len(j) == 4 and not df["failure"].any() and (df["nfz_violation_m"] == 0).all()
+    assert (j[same] > 1e-3).all()
+    np.testing.assert_allclose(j["rockit[astar_init=3]"], j[same], rtol=1e-4, atol=1e-4)
+    # its plan is costed by the same exact J_p; gaps against the b = 3 enumeration are ≥ 0
+    np.testing.assert_allclose(df["cost"], df["planner_cost"], rtol=1e-9, atol=1e-9)
+    assert (df["gap"] >= 0).all()
+
+
+def test_rockit_peer_takes_only_its_options(sets: dict[str, Path], tmp_path: Path) -> None:
+    pytest.importorskip("rockit")
+    from mpctrack.problem.config import FormulationError
+
+    with pytest.raises(FormulationError, match="rockit: no option 'solver'"):
+        compare(sets["thesis"], ["rockit[solver=fatrop]"], tmp_path, EXACT, figures=False)
 
 
 def test_tracking_term_is_the_v_shape_in_both_namespaces() -> None:
