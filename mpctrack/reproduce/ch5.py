@@ -387,7 +387,12 @@ register_table(TableSpec(
            "or not: `leader_lost_s` is UAV I's own loss in the team, `partner_only_s` the "
            "seconds only UAV II sees the target (the team's whole gain over UAV I), "
            "`partner_nearest_pct` the share of time UAV II is the nearer UAV (our evader "
-           "hides from the *nearest* UAV). " + DEAD_RECKONING_NOTE),
+           "hides from the *nearest* UAV). A random UAV II is seldom the nearer one, so "
+           "the evader keeps hiding from UAV I as when alone, and UAV II seldom sees the "
+           "target alone: what separates its column from one UAV's is UAV I's own loss, "
+           "which varies from run to run (the runs diverge), not UAV II's cover; a "
+           "hierarchical UAV II is the nearer one most of the time, draws the evader's "
+           "hiding and covers UAV I's longer losses. " + DEAD_RECKONING_NOTE),
     figures=_fig_5_18,
     **{**RUNS, "seeds": 8},
     duration=900.0,
