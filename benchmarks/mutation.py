@@ -87,7 +87,8 @@ def mutant_glob(path: str, function: str) -> str:
     return f"{module}.x_{function}__mutmut_*"
 
 
-def prepare(work: Path, src: Path, tests: Path, targets: dict[str, tuple[str, ...]]) -> None:
+def prepare(work: Path, src: Path, tests: Path, targets: dict[str, tuple[str, ...]],
+            test_files: tuple[str, ...] = TEST_FILES) -> None:
     """The scratch project mutmut runs in: package, formulations as a package, tests."""
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
     shutil.copytree(src / "mpctrack", work / "mpctrack", ignore=ignore)
@@ -100,7 +101,7 @@ def prepare(work: Path, src: Path, tests: Path, targets: dict[str, tuple[str, ..
     shutil.copy(src / "pyproject.toml", work / "pyproject.toml")
     files = sorted(p.relative_to(work).as_posix() for p in (work / "mpctrack").rglob("*.py"))
     skip = [f for f in files if f not in targets]
-    test_files = [t for t in TEST_FILES if (work / t).exists()]
+    test_files = [t for t in test_files if (work / t).exists()]
     cfg = ["[mutmut]", "paths_to_mutate = mpctrack/", "do_not_mutate ="]
     cfg += [f"    {f}" for f in skip]
     cfg += ["tests_dir ="] + [f"    {t}" for t in test_files]
@@ -162,6 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workdir", type=Path, help="scratch directory (default: a temporary one)")
     ap.add_argument("--jobs", type=int, default=2, help="mutants tested at once (2 cores)")
     ap.add_argument("--only", default="", help="mutate only modules whose path contains this")
+    ap.add_argument("--test-files", nargs="*", help="run only these of TEST_FILES")
     args = ap.parse_args(argv)
 
     targets = {p: f for p, f in TARGETS.items() if args.only in p}
@@ -170,7 +172,8 @@ def main(argv: list[str] | None = None) -> int:
     if work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True)
-    prepare(work, args.src.resolve(), args.tests.resolve(), targets)
+    test_files = tuple(args.test_files) if args.test_files else TEST_FILES
+    prepare(work, args.src.resolve(), args.tests.resolve(), targets, test_files)
     env = dict(os.environ, PYTHONHASHSEED="0", HYPOTHESIS_PROFILE="ci")
     start = time.perf_counter()
     # mutmut's own module must be imported as mutmut.__main__, not run as __main__ (its
@@ -214,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
     killed = sum(r["killed"] for r in modules.values())
     live = sum(r["mutants"] - r["equivalent"] for r in modules.values())
     report = {"tool": "mutmut " + _mutmut_version(), "src": str(args.src.resolve()),
-              "tests": [t for t in TEST_FILES if (work / t).exists()],
+              "tests": [t for t in test_files if (work / t).exists()],
               "targets": targets, "wall_s": round(wall, 1), "jobs": args.jobs,
               "modules": modules, "total": {"mutants": len(results), "killed": killed,
                                             "live": live,

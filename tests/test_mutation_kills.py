@@ -54,6 +54,26 @@ def test_rising_edges_edge_cases() -> None:
     assert rising_edges(np.array([False, True, True, False, True])) == 2
     assert rising_edges(np.array([[True, False, True]])) == 2  # one step, three UAVs
     assert rising_edges([0, 1, 0, 1]) == 2  # any truthy array
+    assert rising_edges(np.array([0, 2, 0, 3])) == 2  # truthiness, not bits
+
+
+def test_small_margins_and_short_runs() -> None:
+    """Flag margins and run lengths between 0 and 1 (m, s) are not special."""
+    vis = [1, 0]  # ints: visibility is truthiness
+    nfz = np.array([[0.2], [5.0]])
+    occ = np.array([[0.5], [0.2]])  # exactly at the margin is not a flag
+    m = compute_metrics(vis, nfz, np.ones(1), dt=0.25, flag_margin=0.5, wall_s=1.0,
+                        obstacle_clearance=occ)
+    assert m["vis_loss_s"] == pytest.approx(0.25) and m["visibility_ratio"] == 0.5
+    assert m["flags"] == 1 and m["thesis_flags"] == 2
+    assert m["lost_pct"] == pytest.approx(50.0)
+    assert m["score"] == pytest.approx(51.0) and m["score_thesis_flags"] == pytest.approx(52.0)
+    zero = compute_metrics(np.ones(2, bool), nfz, np.ones(1), 0.25, 0.0, 1.0,
+                           obstacle_clearance=-occ)
+    assert zero["flags"] == 0 and zero["thesis_flags"] == 0  # no margin, no flags
+    empty = compute_metrics(np.zeros(0, bool), np.zeros((0, 1)), np.zeros(0), 1.0, 5.0, 1.0,
+                            obstacle_clearance=np.zeros((0, 1)))
+    assert empty["lost_pct"] == 0.0 and empty["score_thesis_flags"] == 0.0
 
 
 def test_flags_off_without_a_margin_and_empty_runs() -> None:
