@@ -266,3 +266,22 @@ def test_user_terms_agree_in_numpy_and_casadi(terms):
         a = float(uav_stage_cost(*row, Scene(), opts, xp=NP))
         assert a == pytest.approx(float(f(*row)), rel=1e-9, abs=1e-9)
     assert np.min([float(uav_stage_cost(*r, Scene(), opts)) for r in pts]) >= 0
+
+
+def test_a_run_with_an_incursion_is_never_ranked_above_one_without():
+    from mpctrack.experiments.report import bench_report
+
+    def rec(planner, score, incursions, unsafe=False):
+        r = {"formulation": "f", "duration_s": 10.0, "formulation_hash": "h", "seed": 0,
+             "planner": planner, "metrics": {"score": score, "nfz_incursions": incursions,
+                                             "visibility_ratio": 0.5}}
+        return {**r, "unsafe": True} if unsafe else r
+
+    text = bench_report([rec("cheat", 1.0, 3, unsafe=True), rec("good", 10.0, 0),
+                         rec("fair", 20.0, 0), rec("bold", 0.5, 1)])
+    rows = [line.split("|")[1:3] for line in text.splitlines() if line.startswith("| ") and
+            line[2].isdigit()]
+    assert [(int(r), p.strip()) for r, p in rows] == [
+        (1, "good"), (2, "fair"), (3, "bold"), (4, "cheat (unsafe: guard off)")]
+    header = next(line for line in text.splitlines() if line.startswith("| rank"))
+    assert header.index("NFZ incursions") < header.index("V_is score")

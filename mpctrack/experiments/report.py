@@ -94,9 +94,9 @@ METRIC_RANGE: dict[str, tuple[float | None, float | None]] = {
     "lost_pct": (0.0, 100.0), "leader_lost_s": (0.0, None), "partner_only_s": (0.0, None),
     "partner_nearest_pct": (0.0, 100.0)}
 
-BENCH_METRICS = ("visibility_ratio", "vis_loss_s", "score", "nfz_incursions",
+BENCH_METRICS = ("nfz_incursions", "visibility_ratio", "vis_loss_s", "score",
                  "min_nfz_clearance_m", "decision_ms_median", "decision_ms_p95",
-                 "realtime_factor")
+                 "realtime_factor")  # incursions first: they are never traded against score
 
 
 def mean_ci(values: Iterable[float | None]) -> tuple[float, float, int]:
@@ -145,11 +145,31 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return "\n".join(lines)
 
 
+def rank_key(stats_: Mapping[str, tuple[float, float, int]], unsafe: bool) -> tuple:
+    """Order of the rows of a report: a planner with any NFZ incursion (or flown with the
+    simulator's guard off) never ranks above one without; then the V_is score (lower is
+    better), then τ_vis."""
+    inc = stats_.get("nfz_incursions", (0.0, 0.0, 0))[0] or 0.0
+    score = stats_.get("score", (math.inf, 0.0, 0))[0]
+    vis = stats_.get("visibility_ratio", (0.0, 0.0, 0))[0] or 0.0
+    return (inc > 0, unsafe, math.inf if score is None else score, -vis)
+
+
+def _overrides_text(recs: Iterable[dict[str, Any]]) -> str:
+    texts = {", ".join(f"{k}={v}" for k, v in sorted(r.get("overrides", {}).items()))
+             for r in recs}
+    return " | ".join(sorted(x for x in texts if x))
+
+
 def bench_report(records: Sequence[dict[str, Any]], title: str = "mpctrack bench") -> str:
-    """Per formulation, one row per planner: mean ± 95% CI of each metric. Runs of
-    different durations or formulation contents (``formulation_hash``) are never pooled:
-    each such sample gets its own section."""
+    """Per formulation, one row per planner, ranked by :func:`rank_key` (incursions ahead
+    of the score): mean ± 95% CI of each metric. Runs of different durations or
+    formulation contents (``formulation_hash``, e.g. ``--grid`` overrides) are never pooled:
+    each such sample gets its own section, headed by its overrides."""
     summary = summarize(records, by=("formulation", *SAMPLE_KEYS, "planner"))
+    by_sample = group(records, "formulation", *SAMPLE_KEYS)
+    unsafe = {k for k, recs in group(records, "formulation", *SAMPLE_KEYS, "planner").items()
+              if any(r.get("unsafe") for r in recs)}
     samples = sorted({k[:3] for k in summary}, key=lambda k: (str(k[0]), k[1] or 0, str(k[2])))
     versions: dict[str, set] = {}
     for form, _, digest in samples:
@@ -157,17 +177,22 @@ def bench_report(records: Sequence[dict[str, Any]], title: str = "mpctrack bench
     parts = [f"# {title}", ""]
     for form, duration, digest in samples:
         head = f"## {form}" + (f" · {duration:g} s" if duration is not None else "")
-        if len(versions[form]) > 1:
+        over = _overrides_text(by_sample.get((form, duration, digest), []))
+        if over:
+            head += f" · {over}"
+        elif len(versions[form]) > 1:
             head += f" · formulation {str(digest)[:10]}"
         parts += [head, ""]
+        cells = [(k, s) for k, s in summary.items() if k[:3] == (form, duration, digest)]
+        cells.sort(key=lambda kv: (rank_key(kv[1], kv[0] in unsafe), str(kv[0])))
         rows = []
-        for (f, d, h, planner), stats_ in sorted(summary.items(), key=lambda kv: str(kv[0])):
-            if (f, d, h) != (form, duration, digest):
-                continue
+        for rank, (key, stats_) in enumerate(cells, 1):
             n = max(s[2] for s in stats_.values())
-            rows.append([planner, str(n)] + [fmt(m, *stats_[m][:2]) for m in BENCH_METRICS])
-        header = ["planner", "seeds"] + [f"{METRICS[m][0]} {arrow(m)}".rstrip()
-                                         for m in BENCH_METRICS]
+            label = key[3] + (" (unsafe: guard off)" if key in unsafe else "")
+            rows.append([str(rank), label, str(n)] +
+                        [fmt(m, *stats_[m][:2]) for m in BENCH_METRICS])
+        header = ["rank", "planner", "seeds"] + [f"{METRICS[m][0]} {arrow(m)}".rstrip()
+                                                 for m in BENCH_METRICS]
         parts.append(markdown_table(header, rows))
         parts.append("")
     return "\n".join(parts)
