@@ -83,8 +83,12 @@ def test_bench_report_never_pools_durations_or_versions():
     text = bench_report(recs)
     sections = re.split(r"^## ", text, flags=re.M)[1:]
     assert len(sections) == 3, text
-    means = sorted(float(re.search(r"\| p \| \d \| [^|]+\| [^|]+\| ([\d.]+)", s).group(1))
-                   for s in sections)
+    def score_cell(section: str) -> float:  # the score column, found by its header
+        rows = [r.split("|")[1:-1] for r in section.splitlines() if r.startswith("|")]
+        col = next(i for i, h in enumerate(rows[0]) if "score" in h)
+        return float(next(r for r in rows[2:] if r[1].strip() == "p")[col].split("±")[0])
+
+    means = sorted(score_cell(s) for s in sections)
     assert means == [1.0, 5.0, 9.0]  # pooling would give 3.0 or 4.2
     assert re.search(r"score[^|]*↓ \|", text) and "τ_vis ↑" in text  # directions
     assert "## f · 10 s" in text and "## f · 20 s" in text
