@@ -285,3 +285,13 @@ def test_a_run_with_an_incursion_is_never_ranked_above_one_without():
         (1, "good"), (2, "fair"), (3, "bold"), (4, "cheat (unsafe: guard off)")]
     header = next(line for line in text.splitlines() if line.startswith("| rank"))
     assert header.index("NFZ incursions") < header.index("V_is score")
+
+
+def test_a_reproduce_cell_with_an_incursion_or_the_guard_off_is_marked():
+    from mpctrack.reproduce.spec import Cell, _safety_mark
+
+    cell = Cell("f", "p")
+    safe = {"formulation": "f", "planner": "p", "metrics": {"nfz_incursions": 0}}
+    hit = {"formulation": "f", "planner": "p", "metrics": {"nfz_incursions": 2}, "unsafe": True}
+    assert _safety_mark([safe], cell) == ""
+    assert _safety_mark([safe, hit], cell) == " ⚠ 2 NFZ incursions, unsafe: guard off"

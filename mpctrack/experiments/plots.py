@@ -212,18 +212,21 @@ def visibility_timeline(result: Any, path: str | Path | None = None,
 def score_vs_decision_time(records: list[dict[str, Any]], path: str | Path,
                            metric: str = "score") -> Path:
     """Each planner's mean ``metric`` (± 95% CI over seeds) against its median decision
-    time — what a solver comparison wants to see. One panel per formulation."""
+    time — what a solver comparison wants to see. One panel per formulation, duration and
+    formulation version: runs that differ in either are never pooled into one point."""
     from mpctrack.experiments.report import METRIC_RANGE, mean_ci
     from mpctrack.experiments.results import group
 
-    by_form = group(records, "formulation")
+    by_form = group(records, "formulation", "duration_s", "formulation_hash")
+    several = {f for f, _, _ in by_form if sum(k[0] == f for k in by_form) > 1}
     n = max(1, len(by_form))
     cols = min(2, n)
     rows = (n + cols - 1) // cols
     fig, axes = plt.subplots(rows, cols, figsize=(6.5 * cols, 4.2 * rows), squeeze=False)
     colours = plt.get_cmap("tab20").colors
     markers = "osD^v<>P*X"
-    for ax, ((form,), recs) in zip(axes.ravel(), sorted(by_form.items()), strict=False):
+    for ax, ((form, duration, digest), recs) in zip(
+            axes.ravel(), sorted(by_form.items(), key=lambda kv: str(kv[0])), strict=False):
         for j, ((planner,), prs) in enumerate(sorted(group(recs, "planner").items())):
             y, yh, _ = mean_ci(r["metrics"].get(metric) for r in prs)
             x, xh, _ = mean_ci(r["metrics"].get("decision_ms_median") for r in prs)
@@ -242,7 +245,8 @@ def score_vs_decision_time(records: list[dict[str, Any]], path: str | Path,
         ax.tick_params(axis="x", which="minor", labelsize=7)
         ax.set_xlabel("median decision time (ms)")
         ax.set_ylabel(f"{metric} (mean ± 95% CI)")
-        ax.set_title(form, fontsize=9)
+        title = form + (f" · {duration:g} s" if isinstance(duration, int | float) else "")
+        ax.set_title(title + (f" · {str(digest)[:8]}" if form in several else ""), fontsize=9)
         ax.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5))
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)

@@ -288,12 +288,14 @@ def render_table(spec: TableSpec, records: Sequence[dict[str, Any]], quick: bool
                     line += ["", ""]
                     continue
                 st = cell_stats[(row, col)].get(metric, (math.nan, math.nan, 0))
-                line += [fmt(metric, cell.thesis.get(metric)), _fmt_clipped(metric, st[0], st[1])]
+                line += [fmt(metric, cell.thesis.get(metric)),
+                         _fmt_clipped(metric, st[0], st[1]) + _safety_mark(records, cell)]
             rows.append(line)
         out += [markdown_table(header, rows), ""]
     # compute cost and safety, one line per cell
     header = ["cell", "planner", "seeds", "decide ms median", "decide ms p95", "real-time ×",
-              "NFZ incursions", "min NFZ clearance (m)", "guard overrides", "solver failures",
+              "NFZ incursions", "min NFZ clearance (m)", "guard overrides (planner + simulator)",
+              "solver failures",
               "fallbacks"]
     rows = []
     for (row, col), cell in spec.cells.items():
@@ -309,7 +311,7 @@ def render_table(spec: TableSpec, records: Sequence[dict[str, Any]], quick: bool
                      fmt("realtime_factor", g("realtime_factor")),
                      _total(records, cell, "nfz_incursions"),
                      fmt("min_nfz_clearance_m", _min(records, cell, "min_nfz_clearance_m")),
-                     _total(records, cell, "safety_overrides"),
+                     _total(records, cell, "safety_overrides", "guard_overrides"),
                      _total(records, cell, "solver_failures"),
                      _total(records, cell, "fallbacks")])
     out += ["Compute cost and safety (totals over seeds for counts):", "",
@@ -334,9 +336,20 @@ def _cell_records(records: Sequence[dict[str, Any]], cell: Cell) -> list[dict[st
             r.get("planner") == cell.planner]
 
 
-def _total(records: Sequence[dict[str, Any]], cell: Cell, metric: str) -> str:
-    vals = [r["metrics"].get(metric) or 0 for r in _cell_records(records, cell)]
+def _total(records: Sequence[dict[str, Any]], cell: Cell, *metrics: str) -> str:
+    vals = [r["metrics"].get(m) or 0 for r in _cell_records(records, cell) for m in metrics]
     return str(int(sum(vals))) if vals else "–"
+
+
+def _safety_mark(records: Sequence[dict[str, Any]], cell: Cell) -> str:
+    """A warning beside a cell's value when any of its runs entered a no-fly zone or flew
+    with the simulator's guard off: such a value is reported, never ranked as a result."""
+    runs = _cell_records(records, cell)
+    inc = sum(r["metrics"].get("nfz_incursions") or 0 for r in runs)
+    unsafe = any(r.get("unsafe") for r in runs)
+    notes = ([f"{inc} NFZ incursion{'s' if inc != 1 else ''}"] if inc else []) + \
+        (["unsafe: guard off"] if unsafe else [])
+    return f" ⚠ {', '.join(notes)}" if notes else ""
 
 
 def _min(records: Sequence[dict[str, Any]], cell: Cell, metric: str) -> float | None:
