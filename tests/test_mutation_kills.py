@@ -71,6 +71,9 @@ def test_small_margins_and_short_runs() -> None:
     zero = compute_metrics(np.ones(2, bool), nfz, np.ones(1), 0.25, 0.0, 1.0,
                            obstacle_clearance=-occ)
     assert zero["flags"] == 0 and zero["thesis_flags"] == 0  # no margin, no flags
+    at = compute_metrics(np.ones(3, bool), np.full((3, 1), 9.0), np.ones(1), 1.0, 0.5, 1.0,
+                         obstacle_clearance=np.array([[1.0], [0.5], [1.0]]))
+    assert at["thesis_flags"] == 0  # touching the margin is not coming closer than it
     empty = compute_metrics(np.zeros(0, bool), np.zeros((0, 1)), np.zeros(0), 1.0, 5.0, 1.0,
                             obstacle_clearance=np.zeros((0, 1)))
     assert empty["lost_pct"] == 0.0 and empty["score_thesis_flags"] == 0.0
