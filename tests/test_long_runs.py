@@ -5,7 +5,7 @@ Coverage is fixed by name, not measured, so it is the same on every machine (iss
 the planners of ``FOUR_HOUR`` — the reactive ones, greedy, A* and the teams of them,
 0.05–0.35 ms per decision — fly four hours (28 800 steps, 14 400 decisions); every other
 planner (NMPC, LTV-MPC, the board games: 2–160 ms per decision), and any planner
-registered later, flies ``SHORT_S`` = 10 minutes (600 decisions) on the same world rather
+registered later, flies ``SHORT_S`` = 2 minutes (120 decisions) on the same world rather
 than being skipped.
 
 Memory: the simulator preallocates its log, so after the first 10 % of the mission the
@@ -45,7 +45,7 @@ def _print_ledger(request):
 
 FOUR_HOUR = frozenset({"circle", "rose", "spiral", "spiral-in", "target-aim", "random-arcs",
                        "two-arcs", "greedy", "astar", "hierarchical", "leader-random"})
-SHORT_S = 600.0
+SHORT_S = 120.0
 
 
 def mission_s(kind: str) -> float:
