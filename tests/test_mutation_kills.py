@@ -161,3 +161,17 @@ def test_linprog_zero_sum_matches_the_closed_form() -> None:
     assert x[0] == pytest.approx((d - c) / den, abs=1e-9)
     assert y[0] == pytest.approx((d - b) / den, abs=1e-9)
     assert math.isclose(x.sum(), 1.0) and math.isclose(y.sum(), 1.0)
+
+
+def test_linprog_failure_status_raises_even_with_a_point(monkeypatch) -> None:
+    """A non-zero linprog status is a failure even when it returns a point."""
+    real = zs.linprog
+
+    def limited(*args, **kwargs):
+        res = real(*args, **kwargs)
+        res.status, res.message = 1, "iteration limit"
+        return res
+
+    monkeypatch.setattr(zs, "linprog", limited)
+    with pytest.raises(GameSolverError, match="linprog"):
+        zs._linprog_zero_sum(np.array([[3.0, -2.0], [-1.0, 2.0]]))
