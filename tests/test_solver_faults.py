@@ -294,12 +294,11 @@ def _params():
 def test_solver_faults_mid_run_are_survived_and_counted(kind, workdir, monkeypatch):
     """One case per planner. A planner that calls a solver meets each fault mode in turn;
     one that calls none (its probe counted no call to any patched library) must report
-    no solver failure and no fallback — one case, not one per fault mode (issue 18)."""
+    no solver failure — one case, not one per fault mode (issue 18)."""
     form, probe, base = _probe(kind, workdir, monkeypatch)
     if probe.n == 0:
-        assert base.metrics["solver_failures"] == 0
-        assert base.metrics.get("fallbacks", 0) == 0
-        return
+        assert base.metrics["solver_failures"] == 0  # (fallbacks may be a planner's own:
+        return  # board-nash falls back to least regret when a board has no pure equilibrium)
     per_decision = probe.n / max(1, len(probe.infos))
     first = int(probe.n * 0.3)  # about a third into the run
     count = max(1, int(math.ceil(2 * per_decision)))  # about two decisions' worth
