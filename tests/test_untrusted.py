@@ -48,8 +48,9 @@ FORBIDDEN_MODULES = {"pickle", "cPickle", "_pickle", "marshal", "shelve", "dill"
 FORBIDDEN_ATTRS = {("os", "system"), ("os", "popen"), ("pd", "read_pickle"),
                    ("pandas", "read_pickle"), ("torch", "load"), ("yaml", "load"),
                    ("yaml", "unsafe_load"), ("yaml", "full_load")}
-# import_module is never needed: plugins are found through entry points (registry.py)
-IMPORT_MODULE_OK: dict[str, str] = {}
+# import_module only where the user names a plugin on the command line or in
+# $MPCTRACK_PLUGINS (registry.py); formulations never reach it (see the next tests)
+IMPORT_MODULE_OK: dict[str, str] = {"registry.py": "--plugin / MPCTRACK_PLUGINS"}
 
 
 def _sources() -> list[Path]:

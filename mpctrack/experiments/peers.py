@@ -30,6 +30,8 @@ not posed.
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 import warnings
 from typing import Any
 
@@ -237,11 +239,12 @@ def unavailable(name: str) -> str | None:
     if name not in MODULES:
         return f"{name} is not posed in this version (do-mpc and rockit are)"
     module, package = MODULES[name]
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            __import__(module)
-    except ImportError:
+    try:  # a fixed name, looked up without importing anything user-given
+        found = sys.modules.get(module, True) is not None and \
+            importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
         return f"{package} is not installed (pip install 'mpctrack[peers]')"
     return None
 
