@@ -160,6 +160,7 @@ def test_precondition_is_not_vacuous():
         pytest.skip("planner not registered")
     data = sc.head_on("target-aim")
     data["planners"]["p"]["guard"] = False
+    data.setdefault("sim", {})["guard"] = False  # and the simulator's own guard off too
     with tempfile.TemporaryDirectory() as tmp:
         form = load_formulation(sc.write_formulation(Path(tmp), data))
         assert sc.room_to_turn(form)[0]
