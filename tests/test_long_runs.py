@@ -78,15 +78,18 @@ def test_long_mission_finishes_with_bounded_memory(kind, missions):
     assert m["n_decisions"] == r["steps"] // 2  # one planner instance, every 2nd step
     samples = r["rss"]
     assert len(samples) >= 20, samples
-    start = samples[len(samples) // 10][1]
-    growth = max(b for _, b in samples[len(samples) // 10:] + [(0, r["rss_after"])]) - start
+    # warm-up (caches of the board games fill for ~90 s): the first 10 % of a 4-h mission,
+    # the first half of a 2-min one (which can only catch a gross leak)
+    warm = len(samples) // (10 if duration == MISSION_S else 2)
+    start = samples[warm][1]
+    growth = max(b for _, b in samples[warm:] + [(0, r["rss_after"])]) - start
     LEDGER.notes[kind].append(
-        f"{why}; {r['wall_s']:.0f} s wall, RSS +{growth / 2**20:.1f} MiB after 10 % "
+        f"{why}; {r['wall_s']:.0f} s wall, RSS +{growth / 2**20:.1f} MiB after warm-up "
         f"(log {r['log_bytes'] / 2**20:.1f} MiB), decision p95 "
         f"{m['decision_ms_p95']:.2f} ms, median RSS step "
         f"{statistics.median(np.diff([b for _, b in samples])) / 1024:.0f} KiB")
     assert growth <= r["log_bytes"] + RSS_SLACK, \
-        f"{kind}: RSS grew {growth / 2**20:.1f} MiB after the first 10 % of the mission " \
+        f"{kind}: RSS grew {growth / 2**20:.1f} MiB after the warm-up of the mission " \
         f"(log {r['log_bytes'] / 2**20:.1f} MiB, slack {RSS_SLACK >> 20} MiB): {samples}"
 
 

@@ -140,8 +140,8 @@ def _recorder(ctx: Any, opts: RecorderOptions) -> Any:
 
 
 def _register_recorder() -> None:
-    if RECORDER not in registry.planners():
-        registry.register_planner(RECORDER, RecorderOptions,
+    if RECORDER not in registry.planners(include_internal=True):
+        registry.register_planner(RECORDER, RecorderOptions, internal=True,
                                   doc="(internal) a planner flown by `mpctrack instances`")(
             _recorder)
 

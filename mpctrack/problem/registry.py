@@ -36,6 +36,7 @@ class Entry:
     doc: str
     requires_roads: bool = False
     multi_uav: bool = False  # the planner coordinates several UAVs itself
+    internal: bool = False  # a tool's own planner: never listed, never named by a formulation
 
 
 Decorator = Callable[[Callable[..., Any]], Callable[..., Any]]
@@ -58,9 +59,11 @@ def _register(table: dict[str, Entry], name: str, options: type, doc: str | None
 
 
 def register_planner(name: str, options: type, doc: str | None = None,
-                     multi_uav: bool = False) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-    """Decorator: register ``factory(ctx, options) -> Planner`` under ``name``."""
-    return _register(_PLANNERS, name, options, doc, multi_uav=multi_uav)
+                     multi_uav: bool = False, internal: bool = False
+                     ) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Decorator: register ``factory(ctx, options) -> Planner`` under ``name``
+    (``internal``: a tool's own planner, flown only from a PlannerSpec it builds itself)."""
+    return _register(_PLANNERS, name, options, doc, multi_uav=multi_uav, internal=internal)
 
 
 def register_target(name: str, options: type, doc: str | None = None,
@@ -170,10 +173,10 @@ def _load(group: str) -> None:
     load_entry_points(group)
 
 
-def planners() -> Mapping[str, Entry]:
-    """All registered planners, by name."""
+def planners(include_internal: bool = False) -> Mapping[str, Entry]:
+    """All registered planners, by name (internal ones only when asked)."""
     _load(PLANNER_GROUP)
-    return dict(sorted(_PLANNERS.items()))
+    return dict(sorted((k, e) for k, e in _PLANNERS.items() if include_internal or not e.internal))
 
 
 def targets() -> Mapping[str, Entry]:

@@ -82,7 +82,7 @@ def cameras_of(form: Formulation) -> tuple[Camera, ...]:
 def make_planners(form: Formulation, spec: PlannerSpec, rngs: list[np.random.Generator]
                   ) -> list[tuple[Any, tuple[int, ...]]]:
     """Instantiate the planner(s) of ``spec``: one per UAV unless it coordinates a team."""
-    entry = registry.planners()[spec.kind]
+    entry = registry.planners(include_internal=True)[spec.kind]
     aircraft = aircraft_of(form)
     cameras = cameras_of(form)
     n = len(form.uavs)
