@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from mpctrack.cli_args import positive_int as _positive_int
 from mpctrack.problem.config import FormulationError
 from mpctrack.problem.registry import PLUGINS_ENV
 
@@ -34,16 +35,6 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(self.prog.split()[-1] if " " in self.prog else "arguments", message)
 
 
-def _positive_int(name: str, minimum: int = 1):
-    def conv(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if v < minimum:
-            raise argparse.ArgumentTypeError(f"{name} must be >= {minimum}, got {v}")
-        return v
-    return conv
 
 
 def _duration(text: str) -> float:

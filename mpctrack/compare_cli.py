@@ -9,38 +9,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
 
+from mpctrack.cli_args import positive_float as _positive_float
+from mpctrack.cli_args import positive_int as _positive_int
 from mpctrack.problem.config import FormulationError
 
 ARGS = "<command line>"
 
 
-def _positive_int(name: str, minimum: int = 1):  # noqa: ANN202 - an argparse type
-    def conv(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if v < minimum:
-            raise argparse.ArgumentTypeError(f"{name} must be >= {minimum}, got {v}")
-        return v
-    return conv
 
 
-def _positive_float(name: str):  # noqa: ANN202 - an argparse type
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not (math.isfinite(v) and v > 0):
-            raise argparse.ArgumentTypeError(f"{name} must be a positive number, got {text!r}")
-        return v
-    return conv
 
 
 def add_parsers(add: Any) -> None:

@@ -1,0 +1,33 @@
+"""Argument types shared by the command-line modules (``cli.py``, ``compare_cli.py``)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+
+
+def positive_int(name: str, minimum: int = 1) -> Callable[[str], int]:
+    """An argparse type: an integer ≥ ``minimum``, named ``name`` in its error."""
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"{name} must be >= {minimum}, got {v}")
+        return v
+    return conv
+
+
+def positive_float(name: str) -> Callable[[str], float]:
+    """An argparse type: a finite number > 0, named ``name`` in its error."""
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not (math.isfinite(v) and v > 0):
+            raise argparse.ArgumentTypeError(f"{name} must be a positive number, got {text!r}")
+        return v
+    return conv
