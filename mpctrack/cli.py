@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from mpctrack.cli_args import positive_float
 from mpctrack.cli_args import positive_int as _positive_int
 from mpctrack.problem.config import FormulationError
 from mpctrack.problem.registry import PLUGINS_ENV
@@ -35,16 +35,7 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(self.prog.split()[-1] if " " in self.prog else "arguments", message)
 
 
-
-
-def _duration(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--duration must be a number, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"--duration must be a positive number, got {text!r}")
-    return v
+_duration = positive_float("--duration")  # --duration SECONDS
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
