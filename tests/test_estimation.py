@@ -160,3 +160,17 @@ def test_road_estimator_without_roads_is_one_formulation_error():
     with pytest.raises(FormulationError) as err:
         form.override({"detection.estimator": "road-pf"})
     assert err.value.field == "detection.estimator"
+
+
+def test_saved_log_keeps_detections_estimate_and_wind(tmp_path):
+    """``save_log`` → ``StoredRun`` gives back every array of a noisy run in wind, as flown."""
+    from mpctrack.experiments.results import StoredRun, save_log
+
+    form = load_formulation(find_formulation("ch4-flight-test-w3-noisy"))
+    res = simulate(form, "target-aim", seed=2, duration=20)
+    back = StoredRun(save_log(res, tmp_path))
+    for name in ("t", "uav", "seen_xy", "detected", "est_xy", "wind"):
+        np.testing.assert_array_equal(getattr(back.log, name), getattr(res.log, name),
+                                      err_msg=name)
+    assert np.any(back.log.wind != 0.0)  # the run did fly through wind
+    assert not back.stale and back.metrics == pytest.approx(res.metrics, nan_ok=True)

@@ -167,6 +167,8 @@ def safe_name(text: str) -> str:
 
 LOG_FIELDS = ("t", "uav", "target", "visible", "team_visible", "bank_cmd", "clearance",
               "seen_xy", "decision_t", "decision_ms", "decision_iter", "decision_cost")
+# arrays a run has only with detections, an estimator, wind or occluders (``None`` otherwise)
+OPTIONAL_LOG_FIELDS = ("detected", "est_xy", "wind", "obstacle_clearance")
 
 
 def log_path(out_dir: str | Path, formulation: str, planner: str, seed: int) -> Path:
@@ -183,9 +185,11 @@ def save_log(result: Any, out_dir: str | Path) -> Path:
     path = log_path(out_dir, result.formulation.name, result.planner.name, result.seed)
     path.parent.mkdir(parents=True, exist_ok=True)
     meta = json.dumps(_clean(result.record()), sort_keys=True)
+    arrays = {k: getattr(result.log, k) for k in LOG_FIELDS}
+    arrays.update({k: v for k in OPTIONAL_LOG_FIELDS
+                   if (v := getattr(result.log, k, None)) is not None})
     buf = io.BytesIO()
-    np.savez_compressed(buf, meta=np.array(meta), **{k: getattr(result.log, k)
-                                                     for k in LOG_FIELDS})
+    np.savez_compressed(buf, meta=np.array(meta), **arrays)
     write_atomic(path, buf.getvalue())
     return path
 
@@ -208,7 +212,8 @@ class StoredRun:
         try:
             with np.load(path, allow_pickle=False) as data:
                 self.record = json.loads(str(data["meta"]))
-                self.log = Log(**{k: data[k] for k in LOG_FIELDS})
+                self.log = Log(**{k: data[k] for k in LOG_FIELDS},
+                               **{k: data[k] for k in OPTIONAL_LOG_FIELDS if k in data})
             path_of = self.record["formulation_path"]
             self.planner = PlannerSpec(str(self.record["planner"]), str(self.record["kind"]),
                                        None)
