@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from mpctrack.cli_args import positive_float
+from mpctrack.cli_args import positive_float, split_top
 from mpctrack.cli_args import positive_int as _positive_int
 from mpctrack.problem.config import FormulationError
 from mpctrack.problem.registry import PLUGINS_ENV
@@ -221,7 +221,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     for name in args.formulations:
         path = find_formulation(name)
         base = load_formulation(path)
-        names = args.planners.split(",") if args.planners else [base.planner]
+        names = [n for n in split_top(args.planners) if n] if args.planners else [base.planner]
         for changes in variants:
             form = with_world(base.override(changes)) if changes else base  # validate now
             for planner in names:
@@ -311,27 +311,6 @@ def parse_sets(items: Sequence[str]) -> dict[str, Any]:
     return out
 
 
-def _split_top(text: str) -> list[str]:
-    """Split at commas outside brackets and quotes (``[1,2],[3,4]`` is two values)."""
-    parts, depth, quote, cur = [], 0, "", []
-    for ch in text:
-        if quote:
-            quote = "" if ch == quote else quote
-        elif ch in "\"'":
-            quote = ch
-        elif ch in "[{":
-            depth += 1
-        elif ch in "]}":
-            depth -= 1
-        elif ch == "," and depth == 0:
-            parts.append("".join(cur))
-            cur = []
-            continue
-        cur.append(ch)
-    parts.append("".join(cur))
-    return [p.strip() for p in parts]
-
-
 def parse_grid(items: Sequence[str]) -> list[dict[str, Any]]:
     """``KEY=V1,V2`` items → their Cartesian product, one dict per combination ([{}] when
     there is no grid)."""
@@ -342,7 +321,7 @@ def parse_grid(items: Sequence[str]) -> list[dict[str, Any]]:
         key, sep, values = item.partition("=")
         if not sep or not key.strip() or not values.strip():
             raise UsageError("--grid", f"expected KEY=V1,V2,..., got {item!r}")
-        axes.append([(key.strip(), parse_value(v)) for v in _split_top(values)])
+        axes.append([(key.strip(), parse_value(v)) for v in split_top(values)])
     return [dict(combo) for combo in itertools.product(*axes)]
 
 

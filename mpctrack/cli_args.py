@@ -31,3 +31,25 @@ def positive_float(name: str) -> Callable[[str], float]:
             raise argparse.ArgumentTypeError(f"{name} must be a positive number, got {text!r}")
         return v
     return conv
+
+
+def split_top(text: str) -> list[str]:
+    """Split at commas outside brackets and quotes (``[1,2],[3,4]`` is two values; a planner
+    label ``nmpc[horizon=20,solver=rti]`` is one)."""
+    parts, depth, quote, cur = [], 0, "", []
+    for ch in text:
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            parts.append("".join(cur))
+            cur = []
+            continue
+        cur.append(ch)
+    parts.append("".join(cur))
+    return [p.strip() for p in parts]

@@ -15,6 +15,7 @@ from typing import Any
 
 from mpctrack.cli_args import positive_float as _positive_float
 from mpctrack.cli_args import positive_int as _positive_int
+from mpctrack.cli_args import split_top
 from mpctrack.problem.config import FormulationError
 
 ARGS = "<command line>"
@@ -50,19 +51,6 @@ def add_parsers(add: Any) -> None:
     c.add_argument("--executor", choices=("serial", "processes", "dask"), default=None)
     c.add_argument("--scheduler")
     c.add_argument("--resume", action="store_true", help="skip solves already in solves.jsonl")
-
-
-def _split_labels(text: str) -> list[str]:
-    """Comma-separated labels; commas inside [...] stay with their label."""
-    out, depth, cur = [], 0, ""
-    for ch in text:
-        depth += (ch == "[") - (ch == "]")
-        if ch == "," and depth == 0:
-            out.append(cur.strip())
-            cur = ""
-        else:
-            cur += ch
-    return [x for x in [*out, cur.strip()] if x]
 
 
 def _shipped_sources() -> list[tuple[str, str]]:
@@ -131,7 +119,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from mpctrack.experiments.compare import CompareOptions, compare
     from mpctrack.experiments.compare_report import summary
 
-    labels = _split_labels(args.planners)
+    labels = [x for x in split_top(args.planners) if x]
     if not labels:
         raise FormulationError(ARGS, "--planners", "name at least one planner")
     opts = CompareOptions(repeats=args.repeats, warm=args.warm)

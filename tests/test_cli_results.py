@@ -123,3 +123,12 @@ def test_reproduce_runner_renders_thesis_beside_ours(tmp_path):
     html = (tmp_path / "report.html").read_text()
     assert "<table>" in html and "runner check" in html
     assert len(list(iter_records(tmp_path))) == 4
+
+
+def test_one_splitter_keeps_bracketed_options_with_their_label():
+    from mpctrack.cli_args import split_top
+
+    assert split_top("nmpc[solver=rti,horizon=20],astar, greedy") == [
+        "nmpc[solver=rti,horizon=20]", "astar", "greedy"]
+    assert split_top("[1,2],[3,4]") == ["[1,2]", "[3,4]"]
+    assert split_top("'a,b',c") == ["'a,b'", "c"]
