@@ -258,7 +258,7 @@ def shadow_cost(x: Any, y: Any, tx: Any, ty: Any, occ_centers: np.ndarray, r_sh:
 
 
 def fov_cost(x: Any, y: Any, psi: Any, tx: Any, ty: Any, pan: float = 0.0,
-             form: str = "thesis", xp: Namespace = NP) -> Any:
+             form: str = "thesis", xp: Namespace = NP, smooth_m: float = 0.0) -> Any:
     """J_f, eq. (5.6): zero when the target lies on the camera's horizontal axis.
 
     With η the target bearing from the nose and α the camera pan, the thesis writes
@@ -266,10 +266,13 @@ def fov_cost(x: Any, y: Any, psi: Any, tx: Any, ty: Any, pan: float = 0.0,
     sin²(η − α) with α = ±90°, the form used here for any pan (``form="thesis"``). It is
     also zero with the target straight *opposite* the axis; ``form="one-sided"`` uses
     sin²((η − α)/2) = (1 − cos(η − α))/2, zero only on the axis. Computed from
-    cos(η − α) = (Δx cos(ψ+α) + Δy sin(ψ+α))/d, smooth except at d = 0.
+    cos(η − α) = (Δx cos(ψ+α) + Δy sin(ψ+α))/d, smooth except at d = 0. With ``smooth_m``
+    = δ > 0 (the optimisers' smooth stand-in, like :func:`hinge`'s μ) d becomes √(d² + δ²):
+    cos(η − α) then fades to 0 within ~δ of the target instead of flipping sign as the
+    UAV passes over it.
     """
     dx, dy = tx - x, ty - y
-    d = distance(dx, dy, xp)
+    d = distance(dx, dy, xp) if smooth_m <= 0 else xp.sqrt(dx * dx + dy * dy + smooth_m ** 2)
     cos_err = (dx * xp.cos(psi + pan) + dy * xp.sin(psi + pan)) / d
     if form == "one-sided":
         return 0.5 * (1.0 - cos_err)

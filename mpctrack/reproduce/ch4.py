@@ -46,7 +46,7 @@ METHODS: tuple[tuple[str, str, tuple[float, float, float] | None], ...] = (
     # beyond the thesis's table
     ("Spiral, last sighting only (4.1.1 as written)", "spiral-last-seen", None),
     ("Rose with sinusoidal mode ≥ 0.7 V_d [Lee et al.]", "rose-sine", None),
-    ("NMPC, RTI, chapter-5 cost with J_f (ours)", "nmpc", None),
+    ("NMPC, converged (fatrop), chapter-5 cost with J_f (ours)", "nmpc", None),
     ("LTV-MPC, chapter-5 cost with J_f (ours)", "ltv", None),
 )
 THESIS_ROWS = tuple(row for row, _, thesis in METHODS if thesis is not None)

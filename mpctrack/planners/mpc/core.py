@@ -47,7 +47,14 @@ from typing import TYPE_CHECKING, Any
 import casadi
 import numpy as np
 
-from mpctrack.costs.thesis import Scene, depth_weights, overlap_cost, shadow_cost, uav_stage_cost
+from mpctrack.costs.thesis import (
+    Scene,
+    depth_weights,
+    fov_cost,
+    overlap_cost,
+    shadow_cost,
+    uav_stage_cost,
+)
 from mpctrack.dynamics.xp import CASADI
 from mpctrack.interfaces import Decision, Observation
 from mpctrack.planners.mpc.codegen import compiled_functions
@@ -83,6 +90,12 @@ class MPCOptions(SearchOptions):
         "μ of the smooth hinges inside the optimiser when cost.smooth_m = 0, m (the "
         "reported cost is always the exact J_p)",
         gt=0, default=1.0)
+    fov_smooth_m: float = option(
+        "δ of the smooth J_f inside the optimiser, m: the target distance in J_f (eq. 5.6) "
+        "becomes √(d² + δ²), so the bearing term fades out near the target instead of "
+        "flipping as the UAV passes over it (converged solvers stall on that flip; the "
+        "reported cost is always the exact J_p); 0: the exact J_f",
+        ge=0, default=0.0)
     nfz_margin: float = option(
         "hard constraint d_i ≥ R_i + margin at the constraint points, m", ge=0, default=5.0)
     nfz_substeps: int = option(
@@ -102,6 +115,11 @@ class MPCOptions(SearchOptions):
     greedy_init: bool = option(
         "start from the best constant-bank path when it beats the shifted plan on J_p",
         default=True)
+    greedy_init_every: int = option(
+        "k: the greedy initial guess (greedy_init) at every k-th decision only, and "
+        "whenever no shifted plan is left; in between the shifted plan alone (1: every "
+        "decision)",
+        ge=1, le=10000, default=1)
     astar_init: int = option(
         "b > 0: also seed from the A* plan with b bank values per node (the search "
         "planners' tree on the same J_p) when it beats the other guesses on J_p; 0: off",
@@ -203,6 +221,7 @@ class MPCProblem:
         self.r_cr = self.scene.nfz_margin if opts.cost.r_cr is None else opts.cost.r_cr
         self.cost_opt = (opts.cost if opts.cost.smooth_m > 0 else
                          dataclasses.replace(opts.cost, smooth_m=opts.smooth_m))
+        self.cost_no_fov = dataclasses.replace(self.cost_opt, w_f=0.0)
         cam = ctx.cameras[self.k].cfg
         self.pan = 0.0 if cam.kind == "poor-sideways" else cam.pan
         self.predictor = make_predictor(opts.predictor, ctx, opts.prediction)
@@ -219,6 +238,7 @@ class MPCProblem:
         self.nfz_slot_ids: list[int | None] = [None] * self.Kn
         self.occ_slot_ids: list[int | None] = [None] * self.Ko
         self.stored: Stored | None = None
+        self.decisions = 0  # decisions prepared so far (greedy_init_every)
         self.nfz_only = dataclasses.replace(self.scene, occ_centers=np.zeros((0, 2)),
                                             occ_radii=np.zeros(0))
         self._roll, self._sub = self._rollout_functions()
@@ -251,7 +271,13 @@ class MPCProblem:
         hung on the NaN before the floor).
         """
         o = self.cost_opt
-        j = uav_stage_cost(x, y, psi, tx, ty, self.nfz_only, o, self.pan, CASADI)
+        delta = self.opts.fov_smooth_m
+        if delta > 0 and o.w_f > 0:  # J_f smoothed by δ (option fov_smooth_m)
+            j = uav_stage_cost(x, y, psi, tx, ty, self.nfz_only, self.cost_no_fov, self.pan,
+                               CASADI)
+            j = j + o.w_f * fov_cost(x, y, psi, tx, ty, self.pan, o.fov_form, CASADI, delta)
+        else:
+            j = uav_stage_cost(x, y, psi, tx, ty, self.nfz_only, o, self.pan, CASADI)
         origin = np.zeros((1, 2))
         for s in range(occ.shape[1]):  # eq. (5.5), one slot each, relative coordinates
             ox, oy = occ[0, s], occ[1, s]
@@ -407,11 +433,13 @@ class MPCProblem:
             step.init, guess = "hold", np.full(self.N, state[3])
         step.guess_u, step.guess_x = self.rollout(state, guess)
         seeds = []
-        if o.greedy_init:
+        due = self.decisions % o.greedy_init_every == 0 or step.shifted is None
+        self.decisions += 1
+        if o.greedy_init and due:
             seeds.append(("greedy", *self.greedy_guess(state, stage)))
         if self.astar_banks is not None:
             seeds.append(("astar", *self.astar_guess(state, stage, near, targets, paths)))
-        best = self.exact_cost(step.guess_x, stage)
+        best = self.exact_cost(step.guess_x, stage) if seeds else 0.0  # only to compare
         for name, u, cost in seeds:
             if cost < best:
                 best, step.init, step.duals = cost, name, None
