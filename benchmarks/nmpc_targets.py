@@ -33,6 +33,16 @@ JSON_SOLVERS = [("ipopt", dict(solver="ipopt")), ("fatrop", dict(solver="fatrop"
                 ("sqp-qrqp", dict(solver="sqpmethod", qpsol="qrqp")),
                 ("rti-qrqp", dict(solver="rti", qpsol="qrqp")),
                 ("rti-hpipm", dict(solver="rti", qpsol="hpipm"))]
+# RTI with a cheaper initial guess (compiled only; the default RTI above is the target's):
+# the greedy guess at every 5th decision only (option greedy_init_every), or from D = 11
+# constant banks instead of 41 (fallback_bank_values, which also sets the fallback's D)
+RTI_GUESS_VARIANTS = [("rti-qrqp guess every 5", dict(solver="rti", qpsol="qrqp",
+                                                      greedy_init_every=5)),
+                      ("rti-qrqp guess D=11", dict(solver="rti", qpsol="qrqp",
+                                                   fallback_bank_values=11))]
+PHASES = ("decide_ms", "decide_cpu_ms", "solve_ms", "prepare_ms", "fun_ms", "qp_ms",
+          "rest_ms", "call_ms", "call_cpu_ms", "fun_cpu_ms", "qp_cpu_ms", "python_ms",
+          "python_cpu_ms", "internal_cpu_ms")
 
 
 def _stats(rows: list[dict[str, float]], key: str) -> dict[str, float]:
@@ -80,8 +90,10 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
     out: dict[str, Any] = {"formulation": fname, "variant": variant, "N": n,
                            "steps": len(observations), "solvers": {}}
     planners: list[tuple[str, str, Any]] = []
-    for label, o in JSON_SOLVERS:
-        for mode in ("compiled", "interpreted"):
+    runs = [(label, o, ("compiled", "interpreted")) for label, o in JSON_SOLVERS]
+    runs += [(label, o, ("compiled",)) for label, o in RTI_GUESS_VARIANTS]
+    for label, o, modes in runs:
+        for mode in modes:
             spec = with_horizon(derive(form, variant, "nmpc", nfz_substeps=1,
                                        compile=mode == "compiled", **o), n)
             pl, build_s = build(PlannerSpec(label, "nmpc", spec.options))
@@ -109,11 +121,17 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
             p = pl.plan(obs)
             dec, cpu = 1e3 * (time.perf_counter() - t0), 1e3 * (time.thread_time() - c0)
             info = p.info
+            nan = np.nan
+            call, call_cpu = info.get("call_ms", nan), info.get("call_cpu_ms", nan)
+            fun_cpu, qp_cpu = info.get("fun_cpu_ms", nan), info.get("qp_cpu_ms", nan)
             rows[(label, mode)].append(dict(
                 decide_ms=dec, decide_cpu_ms=cpu, solve_ms=info["solve_ms"],
                 prepare_ms=info["prepare_ms"],
-                fun_ms=info.get("fun_ms", np.nan), qp_ms=info.get("qp_ms", np.nan),
+                fun_ms=info.get("fun_ms", nan), qp_ms=info.get("qp_ms", nan),
                 rest_ms=dec - info["solve_ms"] - info["prepare_ms"], J_p=p.cost,
+                call_ms=call, call_cpu_ms=call_cpu, fun_cpu_ms=fun_cpu, qp_cpu_ms=qp_cpu,
+                python_ms=dec - call, python_cpu_ms=cpu - call_cpu,
+                internal_cpu_ms=call_cpu - fun_cpu - qp_cpu,
                 fail=info["solver_failures"]))
         if mpc is not None:
             dstate["step"] = step = ref.prepare(obs)
@@ -133,8 +151,7 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
     for (label, mode), rs in rows.items():
         rs = rs[skip:]
         d: dict[str, float] = {}
-        for key in ("decide_ms", "decide_cpu_ms", "solve_ms", "prepare_ms", "fun_ms", "qp_ms",
-                    "rest_ms"):
+        for key in PHASES:
             d.update(_stats(rs, key))
         d["mean_J_p"] = float(np.mean([r["J_p"] for r in rs]))
         d["failures"] = int(sum(r["fail"] for r in rs))
@@ -148,7 +165,8 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
     g = np.array(g_ms[skip:])
     out["greedy"] = {"decide_ms_median": float(np.median(g[:, 0])),
                      "decide_ms_p95": float(np.percentile(g[:, 0], 95)),
-                     "decide_cpu_ms_median": float(np.median(g[:, 1]))}
+                     "decide_cpu_ms_median": float(np.median(g[:, 1])),
+                     "decide_cpu_ms_p95": float(np.percentile(g[:, 1], 95))}
     table_rows.append(["greedy D=41", "", f"{np.median(g[:, 0]):.2f}",
                        f"{np.percentile(g[:, 0], 95):.2f}", f"{np.median(g[:, 1]):.2f}",
                        "", "", "", "", "", "", ""])
@@ -157,9 +175,9 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
                  "solve ms", "  fun-eval ms", "  QP ms", "rest ms", "mean J_p", "failures"],
                 table_rows))
     speed = {label: m["interpreted"]["decide_ms_median"] / m["compiled"]["decide_ms_median"]
-             for label, m in out["solvers"].items() if "compiled" in m}
+             for label, m in out["solvers"].items() if len(m) == 2}
     solve_speed = {label: m["interpreted"]["solve_ms_median"] / m["compiled"]["solve_ms_median"]
-                   for label, m in out["solvers"].items() if "compiled" in m}
+                   for label, m in out["solvers"].items() if len(m) == 2}
     out["speedup_compiled_by_solver"] = speed
     out["speedup_compiled_solve_by_solver"] = solve_speed
     out["speedup_compiled"] = max(speed.values()) if speed else None
@@ -168,8 +186,31 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
     out["rti_decide_over_greedy_cpu"] = (rti["decide_cpu_ms_median"]
                                          / out["greedy"]["decide_cpu_ms_median"])
     cpu = {label: m["interpreted"]["decide_cpu_ms_median"] / m["compiled"]["decide_cpu_ms_median"]
-           for label, m in out["solvers"].items() if "compiled" in m}
+           for label, m in out["solvers"].items() if len(m) == 2}
     out["speedup_compiled_cpu_by_solver"] = cpu
+    gw, gc = out["greedy"]["decide_ms_median"], out["greedy"]["decide_cpu_ms_median"]
+    out["rti_guess_variants"] = {
+        label: {"decide_over_greedy": m["compiled"]["decide_ms_median"] / gw,
+                "decide_over_greedy_cpu": m["compiled"]["decide_cpu_ms_median"] / gc,
+                "mean_J_p": m["compiled"]["mean_J_p"]}
+        for label, m in out["solvers"].items() if label in dict(RTI_GUESS_VARIANTS)
+        and "compiled" in m}
+    print("\nPer phase, medians in ms (wall / thread CPU): the solver call split into CasADi's "
+          "function evaluations, its QP, and the rest of the call (solver internals: "
+          "iterations, linear algebra, CasADi's own overhead); Python = the decision "
+          "outside the solver call (prediction, slots, guesses, exact J_p, rollout, guard)\n")
+    phase_rows = []
+    for (label, mode), _ in rows.items():
+        d = out["solvers"][label][mode]
+        v = {k: d.get(f"{k}_median", np.nan) for k in PHASES}
+        phase_rows.append([label, mode, f"{v['decide_ms']:.2f} / {v['decide_cpu_ms']:.2f}",
+                           f"{v['call_ms']:.2f} / {v['call_cpu_ms']:.2f}",
+                           f"{v['fun_ms']:.2f} / {v['fun_cpu_ms']:.2f}",
+                           f"{v['qp_ms']:.2f} / {v['qp_cpu_ms']:.2f}",
+                           f"{v['internal_cpu_ms']:.2f}",
+                           f"{v['python_ms']:.2f} / {v['python_cpu_ms']:.2f}"])
+    print(table(["solver", "mode", "decide", "solver call", "  fun-eval", "  QP",
+                 "  internal (CPU)", "Python"], phase_rows))
     if do_rows:
         drs = do_rows[skip:]
         do_med = float(np.median([r["decide_ms"] for r in drs]))
@@ -194,7 +235,8 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
         out["speedup_vs_dompc"] = None
         print("\ndo-mpc is not importable: install the optional extra `peers`")
     for key in ("speedup_vs_dompc", "speedup_vs_dompc_cpu", "speedup_vs_dompc_solver",
-                "speedup_compiled", "rti_decide_over_greedy", "rti_decide_over_greedy_cpu"):
+                "speedup_compiled", "rti_decide_over_greedy", "rti_decide_over_greedy_cpu",
+                "rti_guess_variants"):
         print(f"- {key}: {out.get(key)}")
     print(f"- speedup_compiled_by_solver (decide): "
           f"{ {k: round(v, 2) for k, v in speed.items()} }")

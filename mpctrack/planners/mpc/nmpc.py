@@ -25,7 +25,8 @@ real-time iteration, one SQP step per decision from the shifted solution.
 The NLP is one SX graph; with ``compile`` (default on where a C compiler is found) the
 solver evaluates C generated from it (:mod:`mpctrack.planners.mpc.codegen`, cached on disk
 per structure). Each decision's info carries the solve's function-evaluation and QP times
-(``fun_ms``, ``qp_ms``) beside ``prepare_ms`` and ``solve_ms``.
+(``fun_ms``, ``qp_ms``; CPU: ``fun_cpu_ms``, ``qp_cpu_ms``) and of the whole solver call
+(``call_ms``, ``call_cpu_ms``, thread CPU) beside ``prepare_ms`` and ``solve_ms``.
 """
 
 from __future__ import annotations
@@ -115,6 +116,7 @@ class NMPC(MPCProblem):
         self.compiled = lib is not None
         self.build_s = time.perf_counter() - t0
         self.lbx, self.ubx = self._bounds()
+        self.lbg, self.ubg = self.constraint_bounds()  # constant per planner
         self.last: dict[str, np.ndarray] | None = None
 
     # ------------------------------------------------------------------- building
@@ -255,14 +257,18 @@ class NMPC(MPCProblem):
 
     def solve(self, step: Step) -> tuple[bool, np.ndarray, dict[str, Any], Stored | None]:
         state = step.state
-        w0 = self.pack(self.sub_states(state, step.guess_u), step.guess_u, step.nfz)
+        # m = 1: the shooting nodes are the rollout's own states (the same arcs)
+        sub = step.guess_x if self.m == 1 else self.sub_states(state, step.guess_u)
+        w0 = self.pack(sub, step.guess_u, step.nfz)
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
         lbx[self.lay.x[0]] = ubx[self.lay.x[0]] = state
-        lbg, ubg = self.constraint_bounds()
+        lbg, ubg = self.lbg, self.ubg
         args: dict[str, Any] = dict(x0=w0, p=step.p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         if step.duals is not None and self.opts.warm_start:
             args["lam_x0"], args["lam_g0"] = self._shift_duals(step.duals, step.shift)
+        t0, c0 = time.perf_counter(), time.thread_time()
         sol = self.solver(**args)
+        call_ms, call_cpu_ms = 1e3 * (time.perf_counter() - t0), 1e3 * (time.thread_time() - c0)
         try:
             st = self.solver.stats()
         except RuntimeError:  # CasADi leaves no status when an internal step fails
@@ -283,7 +289,11 @@ class NMPC(MPCProblem):
         info = {"status": status, "iterations": iters, "nlp_cost": float(sol["f"]),
                 "fun_ms": 1e3 * sum(float(v) for k, v in st.items()
                                     if k.startswith("t_wall_nlp")),
-                "qp_ms": 1e3 * float(st.get("t_wall_QP", 0.0))}
+                "qp_ms": 1e3 * float(st.get("t_wall_QP", 0.0)),
+                "fun_cpu_ms": 1e3 * sum(float(v) for k, v in st.items()
+                                        if k.startswith("t_proc_nlp")),
+                "qp_cpu_ms": 1e3 * float(st.get("t_proc_QP", 0.0)),
+                "call_ms": call_ms, "call_cpu_ms": call_cpu_ms}
         if self.slack:
             info["slack_max_m"] = float(np.max(w[np.concatenate(self.lay.slack)], initial=0.0))
         stored = Stored(0.0, u.copy(), np.asarray(sol["lam_x"], float).ravel(),
