@@ -451,7 +451,9 @@ def test_ch6_tables_name_real_cells_and_checks_decide_by_paired_seeds():
         for check in spec.checks:
             statement, verdict = check(samples)
             assert isinstance(statement, str) and verdict.symbol in "✔✘"
-            assert verdict.method.startswith("exact")  # equal paired differences
+            # equal paired differences, except against a thesis figure (one number: the
+            # per-seed differences vary, so the t-test decides; ch6._beats)
+            assert verdict.method.startswith("exact") or "thesis's best" in statement
         if spec.derive is not None:
             assert "Ranking" in spec.derive(samples)
         if "table-6.4" != spec.name:

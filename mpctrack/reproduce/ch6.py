@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from mpctrack.reproduce.spec import Cell, Samples, TableSpec, register_table
-from mpctrack.reproduce.stats import Verdict, weakest
+from mpctrack.reproduce.stats import Verdict, paired_verdict, weakest
 
 METRICS = ("visibility_ratio", "vis_loss_s")
 VIS = "visibility_ratio"
@@ -102,23 +102,53 @@ def fallback_shares(spec: TableSpec, statuses: Callable[[tuple[str, str]], Mappi
             "as the least-regret profile): " + "; ".join(out)) if out else ""
 
 
+def _beats(row: str, col: str, thesis_col: str, thesis: float, among: tuple[str, ...]
+           ) -> list[Check]:
+    """Issue 16 item 9: ``col`` (a rule of ours) sees the evader more than the thesis's
+    best figure ``thesis`` (each seed against that one number, a one-sample t-test: the
+    thesis gives no per-run data) and more than each of our columns ``among`` (paired)."""
+    def vs_thesis(samples: Samples) -> tuple[str, Verdict]:
+        ours = samples.values((row, col), VIS)
+        mean = samples[(row, col)][VIS]
+        return f"{row}: {col} sees the evader more than the thesis's best ({thesis_col} " \
+               f"{thesis:.0%}; ours {mean:.1%}; each seed against the thesis's figure)", \
+            paired_verdict(ours, [thesis] * len(ours), "higher")
+
+    def vs_ours(samples: Samples) -> tuple[str, Verdict]:
+        vs = {c: samples.paired((row, col), (row, c), VIS, "higher") for c in among}
+        worst = weakest(list(vs.values()))
+        against = next(c for c, v in vs.items() if v is worst)
+        text = ", ".join(f"{c} {samples[(row, c)][VIS]:.1%}" for c in (col, *among))
+        return f"{row}: {col} beats every other rule of this row ({text}; deciding pair: " \
+               f"{col} vs {against})", worst
+    return [vs_thesis, vs_ours]
+
+
 def _single_table(name: str, title: str, ref: str, formulation: str, row: str,
-                  thesis: Mapping[str, dict[str, float]], best: str) -> TableSpec:
+                  thesis: Mapping[str, dict[str, float]], best: str,
+                  extra: Mapping[str, Cell] | None = None, extra_checks: tuple[Check, ...] = (),
+                  extra_note: str = "") -> TableSpec:
+    """``extra``: columns of ours beyond SINGLE_COLUMNS, first row only (their own
+    formulations extending ``formulation``), with ``extra_checks`` and ``extra_note``."""
     variant = f"{formulation}-tall"
     rows = (row, VARIANT)
+    extra = dict(extra or {})
+    columns = SINGLE_COLUMNS + tuple(extra)
     cells = {(row, col): Cell(formulation, SINGLE_PLANNERS[col], thesis.get(col, {}))
              for col in SINGLE_COLUMNS}
+    cells |= {(row, col): cell for col, cell in extra.items()}
     cells |= {(VARIANT, col): Cell(variant, SINGLE_PLANNERS[col]) for col in SINGLE_COLUMNS}
     checks = [_above_random(r, c) for r in rows for c in GAME_RULES] + \
-        [_best(r, best, GAME_RULES) for r in rows]
+        [_best(r, best, GAME_RULES) for r in rows] + list(extra_checks)
 
     def derive(samples: Samples) -> str:
-        lines = [f"- {ranking(samples, r, SINGLE_COLUMNS)}" for r in rows]
+        lines = [f"- {ranking(samples, r, columns if r == row else SINGLE_COLUMNS)}"
+                 for r in rows]
         return "\n".join([*lines, fallback_shares(spec, samples.statuses)])
 
     spec = TableSpec(
         name=name, title=title, thesis_ref=ref, metrics=METRICS, rows=rows,
-        columns=SINGLE_COLUMNS, cells=cells, checks=tuple(checks), derive=derive,
+        columns=columns, cells=cells, checks=tuple(checks), derive=derive,
         figures=lambda out, quick: [landscape_figure(formulation, Path(out) /
                                                      f"{name}-landscape.png", quick)],
         notes=("Board of 10 × 10 cells of 5 m (6.9.2), a strategy realised as an orbit of "
@@ -130,7 +160,8 @@ def _single_table(name: str, title: str, ref: str, formulation: str, row: str,
                "response to the evader's equilibrium mix. Mixed and local minimax are "
                f"beyond the thesis's table, and so is the row *{VARIANT}* (`{variant}`: "
                "buildings of 20–30 m, 0.5–0.75 of the flight altitude, and an evader that "
-               "keeps its goal until reached or seen), where the rules can be told apart."),
+               "keeps its goal until reached or seen), where the rules can be told apart."
+               + extra_note),
         **QUICK)
     return register_table(spec)
 
@@ -141,11 +172,21 @@ _single_table(
     {"Nash": _thesis(0.96, 15), "Minimax": _thesis(0.93, 30), "Utility max": _thesis(0.92, 32),
      "Random (test case)": _thesis(0.83, 66)}, "Nash")
 
+GUARD = "Escape guard (ours)"  # issue 16 item 9: planners/board_guard.py
 _single_table(
     "table-6.2", "Visibility ratios, high obstacle density", "6.9.2, Table 6.2 (Fig. 6.18)",
     "ch6-high", "high density",
     {"Nash": _thesis(0.98, 5), "Minimax": _thesis(0.97, 12), "Utility max": _thesis(0.95, 19),
-     "Random (test case)": _thesis(0.93, 23)}, "Nash")
+     "Random (test case)": _thesis(0.93, 23)}, "Nash",
+    extra={GUARD: Cell("ch6-high-guard", "guard")},
+    extra_checks=tuple(_beats("high density", GUARD, "Nash", 0.98,
+                              ("Local minimax", "Utility max", "Nash", "Minimax",
+                               "Nash (mixed)", "Nash (mixed, BR)"))),
+    extra_note=(f" Column *{GUARD}* (`ch6-high-guard` · `guard`, first row only): "
+                "`board-guard`, the pursuer's best worst case over the cells the evader can "
+                "reach in one king move (6.5.2) of the zero-sum equivalent game A − v(j), "
+                "any NFZ-clear cell of an 18 × 18 board of 5 m, keeping its orbit unless "
+                "another is better by 2; beyond the thesis."))
 
 _single_table(
     "table-6.3", "Visibility ratios, medium obstacle density",
