@@ -1,24 +1,28 @@
 """Mutation testing of the safety-critical and scoring code (issue 18), with mutmut 3.
 
     python benchmarks/mutation.py --json mutation.json [--src DIR] [--tests DIR]
-        [--workdir DIR] [--jobs 2] [--only MODULE_SUBSTRING]
+        [--workdir DIR] [--jobs 2] [--parallel 2] [--only AREA] [--test-files T ...]
 
 mutmut makes one-line deliberate bugs ("mutants") in the functions listed in ``TARGETS``
-below and runs, for each mutant, the tests of ``TEST_FILES`` that call the mutated function
+below (and only those) and runs, for each mutant, the tests that call the mutated function
 (mutmut records which tests reach which function in a first, instrumented run; it forks one
-process per mutant, so the imports are paid once). A mutant is *killed* when a test fails
-(or the run exceeds mutmut's CPU limit: a timeout), *survived* when every test passes.
-Survivors are either killed by a new test or listed, with a one-line reason, as equivalent
-(the same behaviour as the original) in ``benchmarks/mutation-equivalents.toml``.
+process per mutant, so the imports are paid once). The targets are split in ``AREAS``, one
+mutmut run each with the fast tests aimed at that area, ``--parallel`` areas at once. A
+mutant is *killed* when a test fails, or when the run exceeds mutmut's limit of 15 times
+the tests' unmutated wall time plus 15 s (a *timeout*, counted as killed and reported
+apart); *survived* when every test passes; *no tests* when no test reaches it. Survivors
+are either killed by a new test or listed, with a one-line reason, as equivalent (the
+same behaviour as the original) in ``benchmarks/mutation-equivalents.toml``.
 
 The run happens in a scratch directory: the package sources are copied from ``--src``
 (default: this checkout; point it at a fixed snapshot, e.g. a ``git worktree``, so that
 edits made while it runs do not disturb it) and the tests from ``--tests`` (default: this
-checkout's ``tests/``). The JSON written holds, per module, the counts killed / survived /
-equivalent / no tests / timeout and the score killed / (mutants − equivalent), every
-survivor with its diff, the stale equivalents (listed but killed or gone) and the wall
-time. The command prints the same summary and exits 1 when a survivor is not listed as
-equivalent.
+checkout's ``tests/``; ``--test-files`` replaces every area's own test list, e.g. to score
+an older suite). The JSON written holds, per module, the counts killed (of which timeouts)
+/ survived (of which reached by no test) / equivalent and the score killed / (mutants −
+equivalent), every survivor with its diff, the stale equivalents (listed but killed or
+gone), the wall and CPU time and the load average before and after. The command prints
+the same summary and exits 1 when a survivor is not listed as equivalent.
 """
 
 from __future__ import annotations
@@ -29,24 +33,94 @@ import difflib
 import fnmatch
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
 import tomllib
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-# pytest 9 dropped Node._nodeid, which mutmut 3.4's stats collector still reads
-MUTMUT = ("import sys, _pytest.nodes as n\n"
-          "if not hasattr(n.Node, '_nodeid'):\n"
-          "    n.Node._nodeid = property(lambda self: self.nodeid)\n"
-          "from mutmut.__main__ import cli; sys.argv[0] = 'mutmut'; cli()")
+# Run as ``python -c MUTMUT run ...`` in the scratch project. Three patches to mutmut 3.4:
+# - pytest 9 dropped Node._nodeid, which its stats collector still reads;
+# - only the functions of ``TARGETS`` (passed in MPCTRACK_MUTATION_TARGETS) are mutated:
+#   mutmut mutates every function of a file, and every mutated function is called through
+#   a trampoline that reads the environment on each call, so the hot helpers beside a
+#   target (cost terms, the simulator's geometry) slowed its instrumented first pass;
+# - it skips decorated classes, so no method of a dataclass (World, Scene) was mutated: a
+#   class decorated with @dataclass alone is mutated here (its trampolines are methods and
+#   ClassVar-annotated dicts, which are no dataclass fields);
+# - its wall-clock timeout compares each running mutant with the estimate of *every*
+#   mutant of the same file, so one mutant reached by no test (estimate 0) made every
+#   mutant of that file running over 15 s a "timeout" (the guard's mutants, whose tests
+#   take ~14 s, were cut at 15-16 s): here each mutant is held to its own tests' time.
+MUTMUT = """import json, os, signal, sys, time
+from datetime import datetime
+import _pytest.nodes as n
+if not hasattr(n.Node, '_nodeid'):
+    n.Node._nodeid = property(lambda self: self.nodeid)
+import libcst as cst
+import mutmut.__main__ as mm
+import mutmut.file_mutation as fm
+TARGETS = json.loads(os.environ['MPCTRACK_MUTATION_TARGETS'])
+def qualnames(module):
+    out = {}
+    for st in module.body:
+        if isinstance(st, cst.FunctionDef):
+            out[st] = st.name.value
+        elif isinstance(st, cst.ClassDef) and isinstance(st.body, cst.IndentedBlock):
+            for m in st.body.body:
+                if isinstance(m, cst.FunctionDef):
+                    out[m] = st.name.value + '.' + m.name.value
+    return out
+def mutate_file_contents(filename, code, covered_lines=None):
+    module, mutations = fm.create_mutations(code, covered_lines)
+    keep = set(TARGETS.get(str(filename).replace(os.sep, '/'), ()))
+    names = qualnames(module)
+    mutations = [m for m in mutations if names.get(m.contained_by_top_level_function) in keep]
+    return fm.combine_mutations_to_source(module, mutations)
+mm.mutate_file_contents = mutate_file_contents
+def is_dataclass(decorator):
+    e = decorator.decorator
+    e = e.func if isinstance(e, cst.Call) else e
+    return (isinstance(e, cst.Name) and e.value == 'dataclass') or (
+        isinstance(e, cst.Attribute) and e.attr.value == 'dataclass')
+skip = fm.MutationVisitor._skip_node_and_children
+def skip_node_and_children(self, node):
+    if isinstance(node, cst.ClassDef) and node.decorators and all(
+            is_dataclass(d) for d in node.decorators):
+        return False
+    return skip(self, node)
+fm.MutationVisitor._skip_node_and_children = skip_node_and_children
+def timeout_checker(mutants):
+    files = list({id(m): m for m, _, _ in mutants}.values())
+    def inner():
+        while True:
+            time.sleep(1)
+            now = datetime.now()
+            for m in files:
+                with mm.START_TIMES_BY_PID_LOCK:
+                    starts = dict(m.start_time_by_pid)
+                    keys = dict(m.key_by_pid)
+                for pid, start in starts.items():
+                    own = m.estimated_time_of_tests_by_mutant.get(keys.get(pid), 0.0)
+                    if (now - start).total_seconds() > (own + 1) * 15:
+                        try:
+                            os.kill(pid, signal.SIGXCPU)
+                        except ProcessLookupError:
+                            pass
+    return inner
+mm.timeout_checker = timeout_checker
+sys.argv[0] = 'mutmut'
+mm.cli()
+"""
 EQUIVALENTS = ROOT / "benchmarks" / "mutation-equivalents.toml"
 
 # module file → functions mutated ("name" a module function, "Class.method" a method;
-# mutmut 3 does not mutate decorated functions, properties or dataclass bodies).
+# mutmut 3 does not mutate decorated functions or properties).
 TARGETS: dict[str, tuple[str, ...]] = {
     # the NFZ guard (thesis 3.3.1, Fig. 5.2)
     "mpctrack/planners/safety.py": ("NFZGuard.__init__", "NFZGuard._min_clearance",
@@ -59,7 +133,7 @@ TARGETS: dict[str, tuple[str, ...]] = {
     "mpctrack/sim/metrics.py": ("rising_edges", "compute_metrics", "deterministic"),
     # A*'s admissible heuristic and the scene pruning it relies on (5.4.1)
     "mpctrack/planners/search.py": ("reach_heuristic",),
-    "mpctrack/costs/thesis.py": ("Scene.near",),
+    "mpctrack/costs/scene.py": ("Scene.near",),
     # the zero-sum game solver (6)
     "mpctrack/games/solvers/zero_sum.py": ("_normalise", "_equilibrium_gap", "_gap_tolerance",
                                            "solve_zero_sum", "_linprog_zero_sum"),
@@ -69,13 +143,35 @@ TARGETS: dict[str, tuple[str, ...]] = {
     "mpctrack/reproduce/stats.py": ("paired_verdict",),
 }
 
-# the tests mutmut runs (only those that reach a mutated function run for its mutants)
-TEST_FILES = (
-    "tests/test_safety.py", "tests/test_line_of_sight.py", "tests/test_metrics.py",
-    "tests/test_search.py", "tests/test_costs.py", "tests/test_games_solvers.py",
-    "tests/test_stats.py", "tests/test_findings.py", "tests/test_report_layer.py",
-    "tests/test_guard_properties.py", "tests/test_mutation_kills.py",
-)
+# One mutmut run per area, each with the fast tests aimed at its functions (test files, or
+# pytest node ids): mutmut's first pass runs all of an area's tests instrumented, and each
+# mutant re-runs every test that reached its function. Whole simulations (the NFZ
+# invariant, long runs) reach the guard and the geometry too, but cost minutes per mutant.
+AREAS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    # the guard's decisions and clearances against a plain-loop reference; the adversarial
+    # flights (test_guard_properties, test_safety's hypothesis test) stay in CI, not here
+    "guard": (("mpctrack/planners/safety.py",),
+              ("tests/test_mutation_guard.py",
+               "tests/test_safety.py::test_guard_is_transparent_far_from_zones")),
+    "line_of_sight": (("mpctrack/world/world.py", "mpctrack/world/geometry.py"),
+                      ("tests/test_line_of_sight.py", "tests/test_mutation_geometry.py")),
+    "metrics": (("mpctrack/sim/metrics.py",),
+                ("tests/test_metrics.py", "tests/test_mutation_kills.py")),
+    "search": (("mpctrack/planners/search.py", "mpctrack/costs/scene.py"),
+               ("tests/test_mutation_search.py",
+                "tests/test_search.py::test_reach_heuristic_is_admissible_at_every_node",
+                "tests/test_search.py::test_reach_heuristic_is_not_trivial",
+                "tests/test_search.py::test_astar_equals_exhaustive_enumeration",
+                "tests/test_costs.py::test_scene_near_keeps_every_cost")),
+    "zero_sum": (("mpctrack/games/solvers/zero_sum.py",),
+                 ("tests/test_games_solvers.py", "tests/test_mutation_kills.py")),
+    "report": (("mpctrack/experiments/report.py", "mpctrack/reproduce/spec.py",
+                "mpctrack/reproduce/stats.py"),
+               ("tests/test_stats.py", "tests/test_findings.py", "tests/test_report_layer.py")),
+}
+
+# every test file any area runs (the default of --test-files, for reference)
+TEST_FILES = tuple(dict.fromkeys(t for _, ts in AREAS.values() for t in ts))
 
 
 def mutant_glob(path: str, function: str) -> str:
@@ -101,11 +197,16 @@ def prepare(work: Path, src: Path, tests: Path, targets: dict[str, tuple[str, ..
     shutil.copy(src / "pyproject.toml", work / "pyproject.toml")
     files = sorted(p.relative_to(work).as_posix() for p in (work / "mpctrack").rglob("*.py"))
     skip = [f for f in files if f not in targets]
-    test_files = [t for t in test_files if (work / t).exists()]
+    test_files = present(work, test_files)
     cfg = ["[mutmut]", "paths_to_mutate = mpctrack/", "do_not_mutate ="]
     cfg += [f"    {f}" for f in skip]
     cfg += ["tests_dir ="] + [f"    {t}" for t in test_files]
     (work / "setup.cfg").write_text("\n".join(cfg) + "\n")
+
+
+def present(work: Path, test_files: tuple[str, ...]) -> list[str]:
+    """The entries of ``test_files`` (files or node ids) whose file exists under ``work``."""
+    return [t for t in test_files if (work / t.split("::")[0]).exists()]
 
 
 def load_equivalents(path: Path = EQUIVALENTS) -> dict[str, str]:
@@ -142,10 +243,16 @@ def diffs_of(work: Path, names: list[str]) -> dict[str, str]:
     for name in names:
         module, func = name.rsplit(".", 1)
         path = work / "mutants" / (module.replace(".", "/") + ".py")
-        if module not in sources:
+        if module not in sources:  # top-level functions and methods, by line numbers
             text = path.read_text()
-            sources[module] = {n.name: ast.get_source_segment(text, n) or "" for n in
-                               ast.walk(ast.parse(text)) if isinstance(n, ast.FunctionDef)}
+            lines = text.splitlines()
+            tree = ast.parse(text)
+            nodes = [n for top in tree.body for n in
+                     ([top] if isinstance(top, ast.FunctionDef) else
+                      [m for m in top.body if isinstance(m, ast.FunctionDef)]
+                      if isinstance(top, ast.ClassDef) else [])]
+            sources[module] = {n.name: "\n".join(lines[n.lineno - 1:n.end_lineno])
+                               for n in nodes}
         funcs = sources[module]
         orig = funcs.get(func.rsplit("__mutmut_", 1)[0] + "__mutmut_orig", "")
         mutant = funcs.get(func, "")
@@ -155,43 +262,78 @@ def diffs_of(work: Path, names: list[str]) -> dict[str, str]:
     return out
 
 
+def run_area(area: str, work: Path, src: Path, tests: Path, targets: dict[str, tuple[str, ...]],
+             test_files: tuple[str, ...], jobs: int) -> dict:
+    """One mutmut run over ``targets`` with ``test_files``: its results and costs."""
+    work.mkdir(parents=True)
+    prepare(work, src, tests, targets, test_files)
+    globs = [mutant_glob(p, f) for p, fs in targets.items() for f in fs]
+    env = dict(os.environ, PYTHONHASHSEED="0", HYPOTHESIS_PROFILE="ci",
+               MPCTRACK_MUTATION_TARGETS=json.dumps(targets))
+    start = time.perf_counter()
+    # mutmut's own module must be imported as mutmut.__main__, not run as __main__ (its
+    # trampolines import it again, which would set the multiprocessing start method twice)
+    with subprocess.Popen([sys.executable, "-c", MUTMUT, "run", "--max-children", str(jobs),
+                           *globs], cwd=work, env=env, stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True) as proc:
+        out, _ = proc.communicate()
+    wall = time.perf_counter() - start
+    stats = json.loads((work / "mutants" / "mutmut-stats.json").read_text()) \
+        if (work / "mutants" / "mutmut-stats.json").exists() else {}
+    return {"area": area, "wall_s": round(wall, 1), "returncode": proc.returncode,
+            "results": collect(work, globs),
+            "globs": globs, "tests": present(work, test_files), "output": out[-3000:],
+            "stats_pass_cpu_s": round(stats.get("stats_time", 0.0), 1),
+            "tests_run_s": round(sum(stats.get("duration_by_test", {}).values()), 1)}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", type=Path, required=True, help="where to write the results")
     ap.add_argument("--src", type=Path, default=ROOT, help="checkout whose package is mutated")
     ap.add_argument("--tests", type=Path, default=ROOT / "tests", help="the tests to run")
     ap.add_argument("--workdir", type=Path, help="scratch directory (default: a temporary one)")
-    ap.add_argument("--jobs", type=int, default=2, help="mutants tested at once (2 cores)")
-    ap.add_argument("--only", default="", help="mutate only modules whose path contains this")
-    ap.add_argument("--test-files", nargs="*", help="run only these of TEST_FILES")
+    ap.add_argument("--jobs", type=int, default=2, help="mutants tested at once per area")
+    ap.add_argument("--parallel", type=int, default=2, help="areas run at once")
+    ap.add_argument("--only", default="", help="run only areas (or module paths) containing this")
+    ap.add_argument("--test-files", nargs="*", help="run these tests (files or node ids) in "
+                    "every area instead of each area's own (e.g. a whole old suite)")
     args = ap.parse_args(argv)
 
-    targets = {p: f for p, f in TARGETS.items() if args.only in p}
-    globs = [mutant_glob(p, f) for p, fs in targets.items() for f in fs]
+    areas = {a: (mods, tests) for a, (mods, tests) in AREAS.items()
+             if args.only in a or any(args.only in m for m in mods)}
     work = args.workdir or Path(tempfile.mkdtemp(prefix="mpctrack-mutation-"))
     if work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True)
-    test_files = tuple(args.test_files) if args.test_files else TEST_FILES
-    prepare(work, args.src.resolve(), args.tests.resolve(), targets, test_files)
-    env = dict(os.environ, PYTHONHASHSEED="0", HYPOTHESIS_PROFILE="ci")
-    start = time.perf_counter()
-    # mutmut's own module must be imported as mutmut.__main__, not run as __main__ (its
-    # trampolines import it again, which would set the multiprocessing start method twice)
-    run = subprocess.run([sys.executable, "-c", MUTMUT, "run", "--max-children", str(args.jobs),
-                          *globs], cwd=work, env=env, capture_output=True, text=True)
+    src, tests = args.src.resolve(), args.tests.resolve()
+    load0, cpu0, start = os.getloadavg(), resource.getrusage(resource.RUSAGE_CHILDREN), \
+        time.perf_counter()
+    with ThreadPoolExecutor(max(1, args.parallel)) as pool:
+        runs = list(pool.map(lambda item: run_area(
+            item[0], work / item[0], src, tests,
+            {m: TARGETS[m] for m in item[1][0] if args.only in item[0] or args.only in m},
+            tuple(args.test_files) if args.test_files else item[1][1], args.jobs),
+            areas.items()))
     wall = time.perf_counter() - start
-    results = collect(work, globs)
-    if not results:
-        sys.stdout.write(run.stdout[-4000:] + run.stderr[-4000:])
-        print("mutation: mutmut produced no results")
+    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
+    load1 = os.getloadavg()
+    results = {name: (*res, run["area"]) for run in runs for name, res in run["results"].items()}
+    failed = [run for run in runs if run["returncode"] != 0]
+    for run in failed:
+        sys.stdout.write(run["output"])
+        print(f"mutation: mutmut failed in area {run['area']} (exit {run['returncode']})")
+    if not results or failed:
+        print("mutation: mutmut produced no results" if not results else "")
         return 2
 
     equivalents = load_equivalents()
+    globs = [g for run in runs for g in run["globs"]]
     modules: dict[str, dict[str, float]] = {}
     survivors, stale = [], []
-    for name, (path, status) in sorted(results.items()):
-        row = modules.setdefault(path, {"mutants": 0, "killed": 0, "survived": 0,
+    for name, (path, status, area) in sorted(results.items()):
+        row = modules.setdefault(path, {"area": area, "mutants": 0, "killed": 0, "survived": 0,
                                         "equivalent": 0, "no_tests": 0, "timeout": 0})
         row["mutants"] += 1
         if status in ("killed", "timeout", "segfault"):
@@ -204,33 +346,52 @@ def main(argv: list[str] | None = None) -> int:
         else:
             row["survived"] += 1
             row["no_tests"] += status == "no tests"
-            survivors.append({"mutant": name, "module": path, "status": status})
+            survivors.append({"mutant": name, "module": path, "status": status, "area": area})
     stale += [{"mutant": n, "why": "listed as equivalent but no such mutant"}
               for n in equivalents if n not in results and any(
                   fnmatch.fnmatchcase(n, g) for g in globs)]
-    diffs = diffs_of(work, [s["mutant"] for s in survivors])
-    for s in survivors:
-        s["diff"] = diffs.get(s["mutant"], "")
+    for run in runs:
+        diffs = diffs_of(work / run["area"], [s["mutant"] for s in survivors
+                                              if s["area"] == run["area"]])
+        for s in survivors:
+            s["diff"] = diffs.get(s["mutant"], s.get("diff", ""))
     for row in modules.values():
         live = row["mutants"] - row["equivalent"]
         row["score"] = round(row["killed"] / live, 4) if live else 1.0
     killed = sum(r["killed"] for r in modules.values())
     live = sum(r["mutants"] - r["equivalent"] for r in modules.values())
-    report = {"tool": "mutmut " + _mutmut_version(), "src": str(args.src.resolve()),
-              "tests": [t for t in test_files if (work / t).exists()],
-              "targets": targets, "wall_s": round(wall, 1), "jobs": args.jobs,
+    report = {"tool": "mutmut " + _mutmut_version(), "src": str(src), "tests_dir": str(tests),
+              "targets": {m: TARGETS[m] for _, (ms, _) in areas.items() for m in ms},
+              "wall_s": round(wall, 1), "cpu_s": round(cpu, 1), "jobs": args.jobs,
+              "parallel": args.parallel, "cores": os.cpu_count(),
+              "load_before": [round(x, 2) for x in load0],
+              "load_after": [round(x, 2) for x in load1],
+              "areas": {r["area"]: {k: r[k] for k in ("wall_s", "stats_pass_cpu_s",
+                                                      "tests_run_s", "tests")} for r in runs},
               "modules": modules, "total": {"mutants": len(results), "killed": killed,
                                             "live": live,
                                             "score": round(killed / live, 4) if live else 1.0},
               "survivors": survivors, "stale_equivalents": stale}
     args.json.write_text(json.dumps(report, indent=1, ensure_ascii=False) + "\n")
-    print(f"mutmut on {len(results)} mutants, {args.jobs} jobs, {wall:.0f} s wall")
-    print(f"{'module':44s} {'mutants':>7s} {'killed':>6s} {'surv':>5s} {'equiv':>5s} score")
+    print(f"mutmut on {len(results)} mutants in {len(runs)} areas ({args.parallel} at once, "
+          f"{args.jobs} jobs each): {wall:.0f} s wall, {cpu:.0f} s CPU, load "
+          f"{load0[0]:.1f} -> {load1[0]:.1f} (1-min avg), {os.cpu_count()} cores")
+    for r in runs:
+        print(f"  area {r['area']}: {r['wall_s']:.0f} s wall, first pass "
+              f"{r['stats_pass_cpu_s']:.0f} s CPU, tests {', '.join(r['tests'])}")
+    print(f"{'module':38s} {'mutants':>7s} {'killed':>6s} {'(t/o)':>5s} {'surv':>4s} "
+          f"{'(none)':>6s} {'equiv':>5s} score")
     for path, r in sorted(modules.items()):
-        print(f"{path:44s} {r['mutants']:7d} {r['killed']:6d} {r['survived']:5d} "
-              f"{r['equivalent']:5d} {100 * r['score']:5.1f}%")
-    print(f"{'total':44s} {len(results):7d} {killed:6d} {len(survivors):5d} "
-          f"{len(results) - killed - len(survivors):5d} {100 * report['total']['score']:5.1f}%")
+        print(f"{path:38s} {r['mutants']:7d} {r['killed']:6d} {r['timeout']:5d} "
+              f"{r['survived']:4d} {r['no_tests']:6d} {r['equivalent']:5d} "
+              f"{100 * r['score']:5.1f}%")
+    print(f"{'total':38s} {len(results):7d} {killed:6d} "
+          f"{sum(r['timeout'] for r in modules.values()):5d} {len(survivors):4d} "
+          f"{sum(r['no_tests'] for r in modules.values()):6d} "
+          f"{sum(r['equivalent'] for r in modules.values()):5d} "
+          f"{100 * report['total']['score']:5.1f}%")
+    print("(t/o): of the killed, by mutmut's timeout (wall > 15 x (the tests' unmutated "
+          "time + 1 s)); (none): of the survivors, reached by no test")
     for s in survivors:
         print(f"survived: {s['mutant']} ({s['status']})\n{s['diff']}")
     for s in stale:

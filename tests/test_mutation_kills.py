@@ -175,3 +175,65 @@ def test_linprog_failure_status_raises_even_with_a_point(monkeypatch) -> None:
     monkeypatch.setattr(zs, "linprog", limited)
     with pytest.raises(GameSolverError, match="linprog"):
         zs._linprog_zero_sum(np.array([[3.0, -2.0], [-1.0, 2.0]]))
+
+
+def test_solver_errors_say_what_is_wrong(monkeypatch) -> None:
+    """Bad input and solver faults are reported with what failed: the matrix's name, the
+    solver asked for, the player whose strategy is invalid, the equilibrium gap."""
+    with pytest.raises(ValueError, match=r"^A must be a 2-D array"):
+        solve_zero_sum([1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match=r"^solver 'NO-SUCH-LP' is not installed; have \["):
+        solve_zero_sum(np.eye(2), "NO-SUCH-LP")
+    for name in ("x", "y"):
+        with pytest.raises(GameSolverError, match=f"invalid mixed strategy for {name}$"):
+            zs._normalise(np.zeros(3), name)
+    A = np.array([[2.0, -1.0], [-1.0, 1.0]])
+    off = np.array([0.5, 0.5])  # not the equilibrium (0.4, 0.6)
+    monkeypatch.setattr(zs, "_cvxpy_row_lp", lambda M, solver: (off, off, 0.2))
+    with pytest.raises(GameSolverError, match=r"^CLARABEL solution is not an equilibrium "
+                                              r"\(gap 0\.5\)$"):
+        solve_zero_sum(A, "CLARABEL")
+
+
+@pytest.mark.parametrize("player", ["x", "y"])
+def test_linprog_invalid_strategy_names_the_player(monkeypatch, player: str) -> None:
+    """HiGHS returning a zero strategy for one player is reported for that player."""
+    real = zs.linprog
+
+    def broken(*args, **kwargs):
+        res = real(*args, **kwargs)
+        if player == "x":
+            res.x[:-1] = 0.0
+        else:
+            res.ineqlin.marginals[:] = 0.0
+        return res
+
+    monkeypatch.setattr(zs, "linprog", broken)
+    with pytest.raises(GameSolverError, match=f"invalid mixed strategy for {player}$"):
+        zs._linprog_zero_sum(np.array([[3.0, -2.0], [-1.0, 2.0]]))
+    real_status = zs.linprog
+
+    def failed(*args, **kwargs):
+        res = real_status(*args, **kwargs)
+        res.status, res.message = 2, "infeasible (test)"
+        return res
+
+    monkeypatch.setattr(zs, "linprog", failed)
+    with pytest.raises(GameSolverError, match=r"^scipy linprog\(highs\) failed: infeasible"):
+        zs._linprog_zero_sum(np.array([[3.0, -2.0], [-1.0, 2.0]]))
+
+
+def test_the_solver_asked_for_solves_both_lps(monkeypatch) -> None:
+    """solve_zero_sum(A, solver) hands that solver to the row LP and to the column LP of
+    the fallback (forced here by wrong duals from the first)."""
+    real, used = zs._cvxpy_row_lp, []
+
+    def spy(M, solver):
+        used.append(solver)
+        x, y, v = real(M, solver)
+        return (x, np.array([1.0, 0.0]), v) if len(used) == 1 else (x, y, v)
+
+    monkeypatch.setattr(zs, "_cvxpy_row_lp", spy)
+    x, y, v = solve_zero_sum(np.array([[2.0, -1.0], [-1.0, 1.0]]), "CLARABEL")
+    assert used == ["CLARABEL", "CLARABEL"]
+    assert v == pytest.approx(0.2, abs=1e-6) and y == pytest.approx([0.4, 0.6], abs=1e-6)

@@ -124,3 +124,192 @@ def test_every_paired_finding_reaches_both_verdicts(spec, check, cv) -> None:
     _, reversed_ = check(samples(-1.0))
     assert isinstance(holds, Verdict) and holds.symbol == HOLDS
     assert isinstance(reversed_, Verdict) and reversed_.symbol == REVERSED
+
+
+# ------------------------------------------- the findings checks that are not paired_check
+# Each kind of ch4/ch6 finding gets inputs whose verdict is known, written from the claim
+# the thesis makes (not from the check's code): the claim clearly true on every seed (✔),
+# clearly false (✘), and true against all but one comparison (✘: "best" means best of
+# all). Per-seed values vary, so the paired tests see a spread.
+SEEDS = 4
+VIS, LOSS = "visibility_ratio", "vis_loss_s"
+
+
+def _base(seed: int) -> dict[str, float]:
+    return {VIS: 0.5 + 0.02 * seed, LOSS: 60.0 + 2.0 * seed}
+
+
+def _gap(seed: int) -> float:
+    return 0.2 + 0.01 * seed
+
+
+def _best_at(cv: dict, case: str) -> dict:
+    """ch4 best_at(row, col): row has the highest visibility of the thesis's rows in col."""
+    from mpctrack.reproduce.ch4 import THESIS_ROWS
+
+    row, col = cv["row"], cv["col"]
+    sign = -1.0 if case == "reversed" else 1.0
+    out = {(row, col): lambda s: {VIS: _base(s)[VIS] + sign * _gap(s)}}
+    if case == "partial":  # one other row higher still
+        other = next(r for r in THESIS_ROWS if r != row)
+        out[(other, col)] = lambda s: {VIS: _base(s)[VIS] + 1.5 * _gap(s)}
+    return out
+
+
+def _worst_at(cv: dict, case: str) -> dict:
+    """ch4 worst_at(row, col): row has the lowest visibility of the thesis's rows in col."""
+    from mpctrack.reproduce.ch4 import THESIS_ROWS
+
+    row, col = cv["row"], cv["col"]
+    sign = -1.0 if case == "reversed" else 1.0
+    out = {(row, col): lambda s: {VIS: _base(s)[VIS] - sign * _gap(s)}}
+    if case == "partial":
+        other = next(r for r in THESIS_ROWS if r != row)
+        out[(other, col)] = lambda s: {VIS: _base(s)[VIS] - 1.5 * _gap(s)}
+    return out
+
+
+def _decreasing(cv: dict, case: str) -> dict:
+    """ch4 decreasing(row): visibility falls at every step down the thesis's SNR columns."""
+    row, cols = cv["row"], cv["cols"]
+    sign = -1.0 if case == "reversed" else 1.0
+    out = {}
+    for k, c in enumerate(cols):
+        step = -1.0 if case == "partial" and k == len(cols) - 1 else 1.0  # last step rises
+        level = 0.5 + sign * 0.1 * (len(cols) / 2 - k) + (0.2 if step < 0 else 0.0)
+        out[(row, c)] = lambda s, level=level, k=k: {VIS: level + 0.004 * s * (k + 1)}
+    return out
+
+
+def _below_one_collapses(cv: dict, case: str) -> dict:
+    """ch4 below_one_collapses(row): at SNR 0.4 more than a quarter of the noise-free
+    visibility is lost: 0.70 of it holds, 0.80 of it is reversed."""
+    if case == "partial":
+        return {}
+    row = cv["row"]
+    kept = 0.70 if case == "holds" else 0.80
+
+    def clean(s: int) -> float:
+        return 0.8 + 0.02 * s
+    return {(row, "none"): lambda s: {VIS: clean(s)},
+            (row, "0.4"): lambda s: {VIS: kept * clean(s) + 0.001 * s * s}}
+
+
+def _above_random(cv: dict, case: str) -> dict:
+    """ch6 _above_random(row, col): col sees the evader more than the random test case."""
+    if case == "partial":
+        return {}
+    sign = -1.0 if case == "reversed" else 1.0
+    return {(cv["row"], cv["col"]): lambda s: {VIS: _base(s)[VIS] + sign * _gap(s)}}
+
+
+def _best(cv: dict, case: str) -> dict:
+    """ch6 _best(row, col, among): col beats each other column of among."""
+    row, col, among = cv["row"], cv["col"], cv["among"]
+    sign = -1.0 if case == "reversed" else 1.0
+    out = {(row, col): lambda s: {VIS: _base(s)[VIS] + sign * _gap(s)}}
+    if case == "partial":
+        other = next(c for c in among if c != col)
+        out[(row, other)] = lambda s: {VIS: _base(s)[VIS] + 1.5 * _gap(s)}
+    return out
+
+
+def _fewer_losses(cv: dict, case: str) -> dict:
+    """ch6 _fewer_losses(col): two pursuers lose the evader for less time than one."""
+    from mpctrack.reproduce.ch6 import TEAM_ROW
+
+    if case == "partial":
+        return {}
+    sign = -1.0 if case == "reversed" else 1.0
+    return {(TEAM_ROW, cv["col"]): lambda s: {LOSS: _base(s)[LOSS] - sign * (20.0 + s)}}
+
+
+def _pareto_lower(cv: dict, case: str) -> dict:
+    """ch6 _pareto_lower: Pareto scores lower than both other team rules."""
+    from mpctrack.reproduce.ch6 import TEAM_ROW
+
+    sign = -1.0 if case == "reversed" else 1.0
+    out = {(TEAM_ROW, "Pareto"): lambda s: {VIS: _base(s)[VIS] - sign * _gap(s)}}
+    if case == "partial":  # lower than one, not the other
+        out[(TEAM_ROW, "Cooperative Nash")] = lambda s: {VIS: _base(s)[VIS] - 1.5 * _gap(s)}
+    return out
+
+
+def _beats_thesis(cv: dict, case: str) -> dict:
+    """ch6 _beats(...) vs_thesis: col sees the evader more than the thesis's best figure
+    (each seed against that number)."""
+    if case == "partial":
+        return {}
+    t = cv["thesis"]
+    if case == "holds":
+        return {(cv["row"], cv["col"]): lambda s: {VIS: t + (1 - t) * (0.3 + 0.1 * s)}}
+    return {(cv["row"], cv["col"]): lambda s: {VIS: t - 0.1 - 0.01 * s}}
+
+
+def _beats_ours(cv: dict, case: str) -> dict:
+    """ch6 _beats(...) vs_ours: col beats each of our columns ``among``."""
+    row, col, among = cv["row"], cv["col"], cv["among"]
+    sign = -1.0 if case == "reversed" else 1.0
+    out = {(row, col): lambda s: {VIS: _base(s)[VIS] + sign * _gap(s)}}
+    if case == "partial":
+        out[(row, among[-1])] = lambda s: {VIS: _base(s)[VIS] + 1.5 * _gap(s)}
+    return out
+
+
+KNOWN = {"best_at": _best_at, "worst_at": _worst_at, "decreasing": _decreasing,
+         "below_one_collapses": _below_one_collapses, "_above_random": _above_random,
+         "_best": _best, "_fewer_losses": _fewer_losses, "_pareto_lower": _pareto_lower,
+         "_beats.vs_thesis": _beats_thesis, "_beats.vs_ours": _beats_ours}
+
+
+def _kind(check) -> str:
+    """``best_at`` for best_at's ``check`` closure, ``_beats.vs_ours`` for a named one."""
+    return check.__qualname__.replace(".<locals>.check", "").replace(".<locals>.", ".")
+
+
+def _known_samples(spec: TableSpec, overrides: dict) -> Samples:
+    """Runs of every cell on SEEDS seeds: the base values, with ``overrides[key](seed)``
+    on the cells named (two keys that share a run share its values)."""
+    runs: dict[tuple[str, str], dict[int, dict[str, float]]] = {}
+    for key, cell in spec.cells.items():
+        run = runs.setdefault((cell.formulation, cell.planner),
+                              {s: _base(s) for s in range(SEEDS)})
+        if key in overrides:
+            for s in range(SEEDS):
+                run[s] = {**run[s], **overrides[key](s)}
+    return Samples(spec, [{"formulation": f, "planner": p, "seed": s, "metrics": m}
+                          for (f, p), by_seed in runs.items() for s, m in by_seed.items()])
+
+
+def _unpaired_checks():
+    for name, spec in tables().items():
+        for k, check in enumerate(spec.checks):
+            if check.__module__.rsplit(".", 1)[-1] not in ("ch4", "ch6"):
+                continue
+            if {"ours", "theirs", "metric", "better"} <= set(
+                    inspect.getclosurevars(check).nonlocals):
+                continue  # a paired_check: test_every_paired_finding_reaches_both_verdicts
+            yield pytest.param(spec, check, id=f"{name}-{k}-{_kind(check)}")
+
+
+def test_the_unpaired_findings_are_the_known_kinds() -> None:
+    """Every ch4/ch6 finding that is not a paired_check is one of the kinds given
+    known-verdict inputs here (a new kind needs its own)."""
+    kinds = {_kind(p.values[1]) for p in _unpaired_checks()}
+    assert kinds and kinds <= set(KNOWN), kinds - set(KNOWN)
+
+
+@pytest.mark.parametrize("spec,check", list(_unpaired_checks()))
+def test_every_unpaired_finding_reaches_both_verdicts(spec, check) -> None:
+    """Fed runs where the thesis's claim clearly holds on every seed, the finding holds;
+    where it is clearly false, or true against all but one comparison, it is reversed."""
+    build = KNOWN[_kind(check)]
+    cv = inspect.getclosurevars(check).nonlocals
+    for case, expected in (("holds", HOLDS), ("reversed", REVERSED), ("partial", REVERSED)):
+        overrides = build(cv, case)
+        if not overrides:
+            continue  # a single comparison: no partial case
+        text, verdict = check(_known_samples(spec, overrides))
+        assert isinstance(verdict, Verdict) and verdict.symbol == expected, (case, text,
+                                                                               verdict)
+        assert isinstance(text, str) and text
