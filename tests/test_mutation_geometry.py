@@ -13,6 +13,8 @@ import shapely
 from mpctrack.world.geometry import min_convex_quadratic, shadow_centre
 from mpctrack.world.world import DiscOccluders, World, signed_distance
 
+BOUNDS = np.array([-300.0, -300, 300, 300])
+
 
 def seg_dist(p: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
     ax, ay = a
@@ -64,6 +66,9 @@ def test_nfz_clearance_matches_a_plain_loop(seed: int) -> None:
     world = World(np.array([-300.0, -300, 300, 300]), 5.0, centers, radii,
                   tuple(shapely.Polygon(r) for r in rings))
     pts = rng.uniform(-200, 200, (3, 7, 2))
+    for k, r in enumerate(rings):  # points inside each polygon too
+        inner = shapely.Polygon(r).representative_point()
+        pts[k, :3] = np.array([inner.x, inner.y]) + rng.uniform(-2, 2, (3, 2))
     got = world.nfz_clearance(pts)
     assert got.shape == (3, 7)
     for idx in np.ndindex(3, 7):
@@ -81,6 +86,9 @@ def test_signed_distance_of_several_disc_sets_and_none() -> None:
     empty = (np.zeros((0, 2)), np.zeros(0))
     ring = random_ring(rng)
     pts = rng.uniform(-150, 150, (50, 2))
+    inner = shapely.Polygon(ring).representative_point()
+    pts[:5] = np.array([inner.x, inner.y]) + rng.uniform(-1, 1, (5, 2))
+    assert any(inside(tuple(q), ring) for q in pts[:5])
     got = signed_distance(pts, (a, empty, b), (shapely.Polygon(ring),))
     for p, g in zip(pts, got, strict=True):
         assert g == pytest.approx(clearance_by_loop(tuple(p), [a, b], [ring]), abs=1e-7)
@@ -147,3 +155,67 @@ def test_min_convex_quadratic_matches_candidates_and_a_grid() -> None:
     np.testing.assert_allclose(line, [2.0, -6.0])  # a line: the lower end, then the upper
     flat = min_convex_quadratic(0, 0, 4, 0.0, 1.0)
     assert float(flat) == 4.0
+
+
+def seen_by_sampling(world: World, obs: np.ndarray, tgt: np.ndarray, n: int = 4001) -> bool:
+    """The segment from the ground target to the observer, sampled (domes only)."""
+    s = np.linspace(0.0, 1.0, n)[:, None]
+    pts = tgt[None] + s * (obs[None, :2] - tgt[None])
+    z = s[:, 0] * obs[2]
+    d = world.domes
+    return not any(np.any(np.sum((pts - c) ** 2, axis=1) / r**2 + (z / h) ** 2 <= 1.0)
+                   for c, r, h in zip(d.centers, d.radii, d.heights, strict=True))
+
+
+def test_a_dome_taller_than_the_observer_only_blocks_the_segment() -> None:
+    """Beside a dome taller than the UAV, the line from the target through the UAV enters
+    the dome only beyond the UAV (s > 1): the target is seen."""
+    world = World(BOUNDS, domes=DiscOccluders(np.array([[0.0, 0.0]]), np.array([30.0]),
+                                              np.array([100.0])))
+    obs, tgt = np.array([40.0, 0.0, 10.0]), np.array([80.0, 0.0])
+    assert seen_by_sampling(world, obs, tgt)
+    assert bool(world.line_of_sight(obs, tgt))
+    behind = np.array([-80.0, 0.0])  # through the dome: hidden
+    assert not seen_by_sampling(world, obs, behind)
+    assert not bool(world.line_of_sight(obs, behind))
+    # a cylinder taller than the UAV: only the part of the line below the UAV counts
+    tall = World(BOUNDS, cylinders=DiscOccluders(np.array([[0.0, 0.0]]), np.array([20.0]),
+                                                 np.array([100.0])))
+    assert bool(tall.line_of_sight(obs, tgt))  # enters the cylinder at s = 1.5 only
+    assert not bool(tall.line_of_sight(obs, behind))
+
+
+def test_prisms_after_every_target_is_hidden_and_mismatched_heights() -> None:
+    """A prism behind occluders that already hide every target changes nothing (an array
+    of False is returned); a prism without its height is an error."""
+    ring = shapely.box(200.0, 200.0, 220.0, 230.0)
+    cyl = DiscOccluders(np.array([[0.0, 0.0]]), np.array([50.0]), np.array([60.0]))
+    world = World(BOUNDS, cylinders=cyl, prisms=(ring,), prism_heights=np.array([30.0]))
+    out = world.line_of_sight(np.array([[0.0, 0.0, 50.0]]), np.array([[10.0, 0.0],
+                                                                      [0.0, -20.0]]))
+    assert isinstance(out, np.ndarray) and out.shape == (2,) and not out.any()
+    bad = World(BOUNDS, prisms=(ring, shapely.box(-50.0, -50.0, -40.0, -40.0)),
+                prism_heights=np.array([30.0]))
+    with pytest.raises(ValueError):
+        bad.line_of_sight(np.array([0.0, 0.0, 50.0]), np.array([100.0, 0.0]))
+
+
+def test_line_of_sight_broadcasts_either_side() -> None:
+    """One observer and many targets, many observers and one target, and stacked leading
+    shapes: the result has the broadcast shape and equals the element-wise answer."""
+    world = World(BOUNDS, cylinders=DiscOccluders(np.array([[0.0, 0.0]]), np.array([20.0]),
+                                                  np.array([40.0])))
+    rng = np.random.default_rng(18)
+    tgts = rng.uniform(-100, 100, (5, 2))
+    obs = np.column_stack([rng.uniform(-100, 100, (4, 2)), rng.uniform(20, 80, 4)])
+    tgts[1] = -0.3 * obs[0, :2]  # behind the cylinder, seen from obs[0]: hidden
+    one = world.line_of_sight(obs[0], tgts)  # (3,) with (5, 2)
+    assert one.shape == (5,) and one.any() and not one.all()  # some hidden, some seen
+    assert [bool(world.line_of_sight(obs[0][None], t[None])[0]) for t in tgts] == one.tolist()
+    many = world.line_of_sight(obs, tgts[0])  # (4, 3) with (2,)
+    assert many.shape == (4,)
+    assert [bool(world.line_of_sight(o[None], tgts[0][None])[0]) for o in obs] == many.tolist()
+    grid = world.line_of_sight(obs[:, None, :][None].repeat(2, 0), tgts[:4][None, None])
+    assert grid.shape == (2, 4, 4)  # (2, 4, 1, 3) with (1, 1, 4, 2)
+    for i, j in np.ndindex(4, 4):
+        assert grid[0, i, j] == world.line_of_sight(obs[i], tgts[j])

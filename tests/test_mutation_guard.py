@@ -49,6 +49,7 @@ def reference_filter(world: World, ac: DubinsAircraft, hold: float, dt: float, b
     if wind is not None or gust > 0:  # worst-case ground speed
         v += math.hypot(*(wind or (0.0, 0.0))) + gust
     margin = buffer + 0.5 * v * max(dt, loop_dt)  # half the sample spacing
+    reference_filter.margin = margin
 
     wx, wy = wind or (0.0, 0.0)
     rate, g = ac.bank_rate_max, ac.g
@@ -127,7 +128,7 @@ CASES = [  # (bank rate °/s or None, hold s, dt s, buffer m, wind (x, y) m/s, g
     (None, 0.1, 0.25, 3.0, None, 0.0),  # hold shorter than a step: held for one step
     (25.0, 1.0, 0.2, 2.0, (5.0, -3.0), 0.0),
     (None, 1.0, 0.2, 2.0, (-4.0, 2.0), 2.5),
-    (15.0, 1.0, 0.2, 0.0, None, 3.0),  # gusts in still mean air
+    (15.0, 1.0, 0.2, 0.0, None, 0.8),  # gusts (under 1 m/s) in still mean air
     (30.0, 0.6, 0.2, 1.0, (2.0, 2.0), 1.5),  # banks up to 70° (over 1 rad)
 ]
 
@@ -156,6 +157,7 @@ def test_guard_decides_as_the_reference(case: int) -> None:
                                                          cmd, wind, gust)
             # the clearance of each bank tried: over the hold, then the better escape circle
             tried, clear = reference_filter.last
+            assert guard.margin == pytest.approx(reference_filter.margin, rel=1e-12)
             np.testing.assert_allclose(guard._min_clearance(state, np.array(tried)), clear,
                                        rtol=0, atol=1e-6)
             if any(abs(s) < 1e-6 for s in slack):
@@ -190,6 +192,28 @@ def test_guard_defaults_and_a_world_without_zones() -> None:
             assert guard.filter(state, cmd) == (pytest.approx(ref_bank, abs=1e-12), ref_flag)
             checked += 1
     assert checked >= 20
+
+
+@pytest.mark.parametrize("case", range(len(CASES)))
+def test_the_shortcut_reach_is_the_farthest_an_escape_can_go(case: int) -> None:
+    """The guard skips its check beyond ``reach`` + margin, reach being what the code
+    states: the hold and the roll-in (2·φmax over the roll rate) at the speed v, a loop of
+    diameter 2ρ_min, the buffer and one step; in wind, plus the worst-case drift (mean
+    + 2·gust) over hold, roll, one step and the loop. (A smaller reach would skip checks
+    the guard needs; a larger one only costs time.)"""
+    rate, hold, dt, buffer, wind, gust = CASES[case]
+    ac = DubinsAircraft(18.0, 100.0, math.radians(35),
+                        bank_rate_max=None if rate is None else math.radians(rate))
+    world = World(np.array([-900.0, -900, 900, 900]), 0.0, np.array([[0.0, 0.0]]),
+                  np.array([50.0]))
+    guard = NFZGuard(world, ac, hold, dt, buffer, wind=wind, gust_max=gust)
+    t_roll = 0.0 if rate is None else 2 * ac.bank_max / ac.bank_rate_max
+    want = ac.speed * (hold + t_roll) + 2 * ac.rho_min + buffer + ac.speed * dt
+    if wind is not None or gust > 0:
+        w = math.hypot(*(wind or (0.0, 0.0))) + gust
+        horizon = hold + t_roll + dt + 2 * math.pi / ac.omega_max
+        want += (w + gust) * horizon
+    assert guard.reach == pytest.approx(want, rel=1e-12)
 
 
 def test_far_from_every_zone_the_command_is_flown_unchecked() -> None:
