@@ -18,9 +18,16 @@ guess (primal and dual shifted by the elapsed time; docs/architecture.md):
   w_s·(s + s²/2) — an exact penalty for w_s above the multipliers;
 * the cost J_p = Σ_i w_i J_i^d (eq. 5.7, 5.11) at the interval ends, with the smooth hinges.
 
+Option ``transcription = "single-shooting"`` condenses it instead: the N bank commands
+(and the slacks) are the only variables, the states the same exact sub-arcs chained from the
+measured X_0 (a parameter), rate and NFZ constraints functions of the banks — each RTI step
+one small dense QP (:meth:`NMPC._build_condensed`).
+
 Solvers (option ``solver``, one planner): ``ipopt``; ``sqpmethod`` with a QP solver
-(``qpsol``: ``qrqp``, ``osqp``, ``hpipm``); ``fatrop`` (structure detected); ``rti`` —
-real-time iteration, one SQP step per decision from the shifted solution.
+(``qpsol``: ``qrqp``, ``osqp``, ``hpipm``, and the dense active-set ``daqp``, ``qpoases``);
+``fatrop`` (structure detected); ``rti`` — real-time iteration, one SQP step per decision
+from the shifted solution. Refused, measured (tests/test_nmpc_qp.py): hpipm with NFZ slacks
+or condensed, DAQP with NFZ slacks in multiple shooting, fatrop condensed.
 
 The NLP is one SX graph; with ``compile`` (default on where a C compiler is found) the
 solver evaluates C generated from it (:mod:`mpctrack.planners.mpc.codegen`, cached on disk
@@ -56,8 +63,15 @@ class NMPCOptions(MPCOptions):
 
     solver: Literal["ipopt", "sqpmethod", "fatrop", "rti"] = option(
         "ipopt | sqpmethod | fatrop | rti (one SQP step per decision)", default="ipopt")
-    qpsol: Literal["qrqp", "osqp", "hpipm"] = option(
-        "QP solver of sqpmethod and rti", default="qrqp")
+    qpsol: Literal["qrqp", "osqp", "hpipm", "daqp", "qpoases"] = option(
+        "QP solver of sqpmethod and rti (daqp, qpoases: dense active-set solvers, best with "
+        "transcription = single-shooting)", default="qrqp")
+    transcription: Literal["multiple-shooting", "single-shooting"] = option(
+        "multiple-shooting: states are decision variables, tied by gap constraints; "
+        "single-shooting (condensed): the N bank commands (and NFZ slacks) are the only "
+        "variables, states, rate and NFZ constraints are functions of them, so each "
+        "RTI step is one small dense QP; fatrop needs multiple-shooting",
+        default="multiple-shooting")
     convexify: Literal["eigen-reflect", "eigen-clip", "regularize"] = option(
         "sqpmethod/rti Hessian convexification", default="eigen-reflect")
     tol: float = option(
@@ -90,6 +104,8 @@ class Layout:
     g_nfz: list[np.ndarray] = field(default_factory=list)  # per node (empty at j = 0)
     g_gap: list[np.ndarray] = field(default_factory=list)  # per interval j < N·m
     equality: list[bool] = field(default_factory=list)
+    nodes: int = 0  # N·m + 1 shooting nodes, whether or not their states are variables
+    condensed: bool = False  # single shooting: no state variables, X_0 a parameter
 
     def add_w(self, n: int) -> np.ndarray:
         idx = np.arange(self.nw, self.nw + n)
@@ -122,11 +138,13 @@ class NMPC(MPCProblem):
     # ------------------------------------------------------------------- building
     def _build_nlp(self) -> tuple[dict[str, Any], Layout]:
         """The multiple-shooting NLP, stage by stage (see :class:`Layout`)."""
+        if self.opts.transcription == "single-shooting":
+            return self._build_condensed()
         N, m, Kn = self.N, self.m, self.Kn
         h = self.dT / m
         p = casadi.SX.sym("p", self.n_params())
         tgt, nfz, occ, partners = self.split_params(p)
-        lay = Layout()
+        lay = Layout(nodes=N * m + 1)
         xs = [casadi.SX.sym(f"X_{j}", 4) for j in range(N * m + 1)]
         w, g = [], []
         cost = 0
@@ -169,6 +187,60 @@ class NMPC(MPCProblem):
         nlp = {"x": casadi.vertcat(*w), "p": p, "f": cost, "g": casadi.vertcat(*g)}
         return nlp, lay
 
+    def _build_condensed(self) -> tuple[dict[str, Any], Layout]:
+        """The single-shooting (condensed) NLP: variables ``[U_0 … U_{N−1}, S_1 … S_{N·m}]``
+        (slacks only with ``nfz_slack``), parameters ``[p, X_0]``; the states are the shared
+        model's exact sub-arcs chained from X_0 (the same functions as the multiple-shooting
+        gaps, so both NLPs have the same solutions); constraints per node ``[rate, NFZ]``."""
+        N, m, Kn = self.N, self.m, self.Kn
+        h = self.dT / m
+        p = casadi.SX.sym("p", self.n_params())
+        x0 = casadi.SX.sym("X_0", 4)
+        tgt, nfz, occ, partners = self.split_params(p)
+        lay = Layout(nodes=N * m + 1, condensed=True)
+        U = casadi.SX.sym("U", N)
+        lay.bank = [int(i) for i in lay.add_w(N)]
+        w, g, cost = [U], [], 0
+        xj = x0
+        lay.slack.append(np.zeros(0, int))
+        lay.g_nfz.append(np.zeros(0, int))
+        for j in range(N * m + 1):
+            if j >= 1:
+                sj = None
+                if self.slack:
+                    sj = casadi.SX.sym(f"S_{j}", Kn)
+                    w.append(sj)
+                    lay.slack.append(lay.add_w(Kn))
+                    cost = cost + self.opts.nfz_slack * (casadi.sum1(sj)
+                                                         + 0.5 * casadi.sumsqr(sj))
+                else:
+                    lay.slack.append(np.zeros(0, int))
+                if Kn:
+                    for s in range(Kn):  # d_i + slack ≥ R_i + margin (margin in lbg)
+                        d = casadi.sqrt((xj[0] - nfz[0, s]) ** 2 + (xj[1] - nfz[1, s]) ** 2
+                                        + 1e-6)
+                        g.append(d - nfz[2, s] + (sj[s] if sj is not None else 0))
+                    lay.g_nfz.append(lay.add_g(Kn, False))
+                else:
+                    lay.g_nfz.append(np.zeros(0, int))
+                if j % m == 0:  # J_i^d at node k + 1 = j / m, eq. (5.7), (5.11)
+                    k = j // m - 1
+                    pxy = [(q[0, k], q[1, k], on) for q, on in partners]
+                    cost = cost + self.weights[k] * self.stage_cost(
+                        xj[0], xj[1], xj[2], tgt[0, k], tgt[1, k], occ, pxy)
+            if j == N * m:
+                break
+            bank = xj[3]  # held bank inside an interval
+            if j % m == 0:
+                bank = U[j // m]
+                if self.rate is not None:
+                    g.append(bank - xj[3])
+                    lay.g_rate.append(int(lay.add_g(1, False)[0]))
+            xj = casadi.vertcat(*self.model.step(xj[0], xj[1], xj[2], xj[3], bank, h, CASADI))
+        nlp = {"x": casadi.vertcat(*w), "p": casadi.vertcat(p, x0), "f": cost,
+               "g": casadi.vertcat(*g)}
+        return nlp, lay
+
     @staticmethod
     def _plugin(opts: NMPCOptions) -> tuple[str]:
         return ("sqpmethod",) if opts.solver == "rti" else (opts.solver,)
@@ -187,6 +259,8 @@ class NMPC(MPCProblem):
         qp: dict[str, Any] = {"error_on_fail": False}
         if opts.qpsol == "qrqp":
             qp.update(print_iter=False, print_header=False, print_info=False)
+        elif opts.qpsol == "qpoases":
+            qp.update(printLevel="none")
         elif opts.qpsol == "osqp":
             qp["osqp"] = {"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True,
                           "max_iter": 10000}
@@ -218,7 +292,8 @@ class NMPC(MPCProblem):
         """Decision vector from sub-node states (N·m+1, 4), banks (N,) and NFZ slots; the
         slacks are set to the least that makes the guess feasible."""
         w = np.zeros(self.lay.nw)
-        w[np.stack(self.lay.x)] = sub
+        if self.lay.x:
+            w[np.stack(self.lay.x)] = sub
         w[self.lay.bank] = u
         if self.slack:
             d = np.linalg.norm(sub[:, None, :2] - nfz[:2].T[None], axis=2)  # (nodes, Kn)
@@ -229,9 +304,11 @@ class NMPC(MPCProblem):
         return w
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(sub-node states (N·m+1, 4), banks (N,))`` of a decision vector."""
+        """``(sub-node states (N·m+1, 4), banks (N,))`` of a decision vector (condensed:
+        no states in it, an empty (0, 4) array)."""
         w = np.asarray(w, float).ravel()
-        return w[np.stack(self.lay.x)], w[self.lay.bank]
+        sub = w[np.stack(self.lay.x)] if self.lay.x else np.zeros((0, 4))
+        return sub, w[self.lay.bank]
 
     def _shift_duals(self, duals: tuple[np.ndarray, np.ndarray], shift: int
                      ) -> tuple[np.ndarray, np.ndarray]:
@@ -239,7 +316,7 @@ class NMPC(MPCProblem):
         lam_x, lam_g = (np.array(d, float) for d in duals)
         lay, jm = self.lay, shift * self.m
         if shift > 0:
-            nodes = len(lay.x)
+            nodes = lay.nodes
             src = np.minimum(np.arange(nodes) + jm, nodes - 1)
             new_x, new_g = np.zeros_like(lam_x), np.zeros_like(lam_g)
             for groups, lam, new in ((lay.slack, lam_x, new_x), (lay.g_nfz, lam_g, new_g)):
@@ -249,10 +326,12 @@ class NMPC(MPCProblem):
             new_x[lay.bank] = lam_x[np.asarray(lay.bank)[ints]]
             if lay.g_rate:
                 new_g[lay.g_rate] = lam_g[np.asarray(lay.g_rate)[ints]]
-            gaps = np.stack(lay.g_gap)
-            new_g[gaps] = lam_g[gaps[np.minimum(np.arange(len(gaps)) + jm, len(gaps) - 1)]]
+            if lay.g_gap:
+                gaps = np.stack(lay.g_gap)
+                new_g[gaps] = lam_g[gaps[np.minimum(np.arange(len(gaps)) + jm, len(gaps) - 1)]]
             lam_x, lam_g = new_x, new_g
-        lam_x[lay.x[0]] = 0.0  # X_0 is pinned: its multipliers are new
+        if lay.x:
+            lam_x[lay.x[0]] = 0.0  # X_0 is pinned: its multipliers are new
         return lam_x, lam_g
 
     def solve(self, step: Step) -> tuple[bool, np.ndarray, dict[str, Any], Stored | None]:
@@ -261,9 +340,13 @@ class NMPC(MPCProblem):
         sub = step.guess_x if self.m == 1 else self.sub_states(state, step.guess_u)
         w0 = self.pack(sub, step.guess_u, step.nfz)
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
-        lbx[self.lay.x[0]] = ubx[self.lay.x[0]] = state
+        if self.lay.condensed:  # X_0 is a parameter
+            p = np.concatenate([step.p, state])
+        else:  # X_0 pinned by its bounds
+            p = step.p
+            lbx[self.lay.x[0]] = ubx[self.lay.x[0]] = state
         lbg, ubg = self.lbg, self.ubg
-        args: dict[str, Any] = dict(x0=w0, p=step.p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        args: dict[str, Any] = dict(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         if step.duals is not None and self.opts.warm_start:
             args["lam_x0"], args["lam_g0"] = self._shift_duals(step.duals, step.shift)
         t0, c0 = time.perf_counter(), time.thread_time()
@@ -311,6 +394,19 @@ def _nmpc(ctx: Context, opts: NMPCOptions) -> NMPC:
     if opts.solver in ("sqpmethod", "rti") and opts.qpsol == "hpipm" and opts.nfz_slack > 0:
         raise ConfigValueError("nfz_slack", "CasADi's hpipm interface mis-solves the QPs with "
                                             "NFZ slacks (measured); use qrqp or nfz_slack = 0")
+    condensed = opts.transcription == "single-shooting"
+    if condensed and opts.solver == "fatrop":
+        raise ConfigValueError("transcription", "fatrop needs the stage structure of "
+                                                "multiple-shooting")
+    if condensed and opts.solver in ("sqpmethod", "rti") and opts.qpsol == "hpipm":
+        raise ConfigValueError("transcription", "CasADi's hpipm interface finds no stage "
+                                                "structure in the condensed QP (it fails to "
+                                                "build); use daqp or qpoases")
+    if (not condensed and opts.solver in ("sqpmethod", "rti") and opts.qpsol == "daqp"
+            and opts.nfz_slack > 0):
+        raise ConfigValueError("nfz_slack", "DAQP mis-solves the multiple-shooting QPs with "
+                                            "NFZ slacks (measured, tests/test_nmpc_qp.py); use "
+                                            "transcription = single-shooting or qpoases")
     return NMPC(ctx, opts)
 
 
