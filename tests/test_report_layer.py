@@ -313,3 +313,86 @@ def test_every_unpaired_finding_reaches_both_verdicts(spec, check) -> None:
         assert isinstance(verdict, Verdict) and verdict.symbol == expected, (case, text,
                                                                                verdict)
         assert isinstance(text, str) and text
+
+
+# ------------------------------------------------------------------- the report cells
+T_975_1 = 12.706204736174707  # Student t quantile 0.975 with 1 degree of freedom (tables)
+
+
+def test_mean_ci_over_zero_one_and_two_finite_values() -> None:
+    """Non-finite and missing values are dropped; none: NaN, NaN, 0; one: the value and
+    no interval; two: mean ± t(0.975, 1)·s/√2."""
+    from mpctrack.experiments.report import mean_ci
+
+    m, h, n = mean_ci([None, math.nan, math.inf])
+    assert math.isnan(m) and math.isnan(h) and n == 0
+    m, h, n = mean_ci([None, 4.0, math.nan])
+    assert (m, n) == (4.0, 1) and math.isnan(h)
+    m, h, n = mean_ci([3.0, None, 7.0])
+    assert (m, n) == (5.0, 2)
+    assert h == pytest.approx(T_975_1 * statistics.stdev([3.0, 7.0]) / math.sqrt(2))
+
+
+def test_cell_text_of_known_and_unknown_metrics() -> None:
+    """Percentages with their interval in points; a metric the table does not know is
+    printed with two decimals; a missing value is a dash."""
+    from mpctrack.experiments.report import fmt
+
+    assert fmt("visibility_ratio", 0.5, 0.5) == "50.0% ± 50.0"
+    assert fmt("visibility_ratio", 0.25) == "25.0%"
+    assert fmt("vis_loss_s", 12.345, 1.25) == "12.3 ± 1.2"
+    assert fmt("someone_elses_metric", 1.23456, 0.5) == "1.23 ± 0.50"
+    assert fmt("someone_elses_metric", 2.0) == "2.00"
+    for missing in (None, math.nan, math.inf):
+        assert fmt("vis_loss_s", missing) == "–"
+
+
+def test_the_safety_columns_total_the_stored_runs() -> None:
+    """The compute-cost table's counts are the totals over the cell's runs (planner and
+    simulator guard overrides together; a missing count is 0), its clearance the least
+    over the runs that have one; a cell without runs shows dashes."""
+    records = []
+    for i, (r, c) in enumerate([(r, c) for r in ROWS for c in COLS][:3]):  # r2/B: no runs
+        for seed in range(3):
+            m = {"vis_loss_s": 10.0 + seed, "visibility_ratio": 0.5,
+                 "nfz_incursions": (i + seed) % 3, "safety_overrides": 2 * seed + i,
+                 "guard_overrides": seed, "solver_failures": i * seed,
+                 "fallbacks": 5 - seed - i, "min_nfz_clearance_m": 30.0 - 7.5 * seed + i}
+            if seed == 1:
+                del m["fallbacks"]  # not recorded by this run
+                m["min_nfz_clearance_m"] = None
+            records.append({"formulation": f"form-{r}", "planner": f"plan-{c}", "seed": seed,
+                            "metrics": m})
+    text = render_table(_spec(), records, quick=False)
+    lines = text.splitlines()
+    start = next(i for i, x in enumerate(lines) if x.startswith("| cell |"))
+    table = {}
+    for line in lines[start + 2:]:
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        table[cells[0]] = cells
+    for r in ROWS:
+        for c in COLS:
+            runs = [x["metrics"] for x in records
+                    if x["formulation"] == f"form-{r}" and x["planner"] == f"plan-{c}"]
+            row = table[f"{r} / {c}"]
+            if not runs:
+                assert row[2] == "0" and row[6:] == ["–"] * 5
+                continue
+
+            def total(*names: str, runs: list = runs) -> str:
+                count = 0
+                for run in runs:
+                    for name in names:
+                        count += run.get(name) or 0
+                return str(count)
+
+            clear = [run["min_nfz_clearance_m"] for run in runs
+                     if run["min_nfz_clearance_m"] is not None]
+            assert row[2] == str(len(runs))
+            assert row[6] == total("nfz_incursions")
+            assert row[7] == f"{min(clear):.1f}"
+            assert row[8] == total("safety_overrides", "guard_overrides")
+            assert row[9] == total("solver_failures")
+            assert row[10] == total("fallbacks")
