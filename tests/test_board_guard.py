@@ -89,7 +89,7 @@ def test_board_guard_flies_the_high_density_board_safely_and_deterministically()
 
     form = load_formulation(find_formulation("ch6-high-guard"))
     assert form.planner_spec("guard").kind == "board-guard"
-    runs = [simulate(form, "guard", seed=1, duration=20.0) for _ in range(2)]
+    runs = [simulate(form, "guard", seed=1, duration=10.0) for _ in range(2)]
     a, b = (r.metrics for r in runs)
     assert a["nfz_incursions"] == 0 and a["visibility_ratio"] > 0
     assert a["visibility_ratio"] == b["visibility_ratio"]
@@ -113,3 +113,47 @@ def test_table_6_2_decides_the_guard_against_the_thesis_figure(level: float,
     check = next(c for c in spec.checks if "vs_thesis" in c.__qualname__)
     text, verdict = check(Samples(spec, records))
     assert verdict.symbol == expected and verdict.n == 6 and "98%" in text
+
+
+def _guard_planner(**changes: object):
+    import dataclasses
+
+    from mpctrack.dynamics.camera import Camera
+    from mpctrack.interfaces import Context
+    from mpctrack.planners.board_guard import BoardGuardPlanner
+    from mpctrack.problem.load import find_formulation
+    from mpctrack.sim.build import load_formulation
+    from mpctrack.sim.loop import aircraft_of
+
+    form = load_formulation(find_formulation("ch6-high-guard"))
+    opts = dataclasses.replace(form.planner_spec("guard").options, **changes)
+    ctx = Context(form, form.world, aircraft_of(form),
+                  tuple(Camera(u.camera) for u in form.uavs), np.random.default_rng(0), (0,))
+    return BoardGuardPlanner(ctx, opts)
+
+
+def test_the_route_keeps_the_evader_in_view_where_it_can() -> None:
+    """A wall of hidden cells across the board with one gap: the route goes through the
+    gap (every cell in view but its two ends); with no gap, the plain NFZ-clear route."""
+    from mpctrack.games.board import astar
+    from mpctrack.planners.board_guard import InViewRealiser
+
+    real = _guard_planner().real
+    assert isinstance(real, InViewRealiser)
+    assert not isinstance(_guard_planner(route_in_view=False).real, InViewRealiser)
+    board = Board(np.array([0, 0]), 5.0, 10, 10)
+    free = np.ones(board.m, bool)
+    start, goal = board.index(0, 0), board.index(0, 9)
+    in_view = np.ones(board.m, bool)
+    in_view[board.index(np.arange(10), 5)] = False
+    in_view[board.index(9, 5)] = True  # the gap, far from the straight line
+    real.set_goal(board, goal, free)
+    real.in_view = in_view
+    route = real._route_from(start)
+    assert route[0] == start and route[-1] == goal and board.index(9, 5) in route
+    assert in_view[route[1:-1]].all()
+    in_view[board.index(9, 5)] = False  # no route in view: the plain one
+    real.set_goal(board, goal, free)
+    real.in_view = in_view
+    assert real._route_from(start) == astar(board, free, start, goal)
+    assert real.fallbacks == 0

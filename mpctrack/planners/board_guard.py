@@ -27,6 +27,9 @@ Here the pursuer may choose any cell of the board (its orbit kept clear of no-fl
 time the pursuer is there. ``keep_margin`` adds hysteresis: the UAV keeps the cell it is
 playing unless another is better by at least that much (a change of orbit costs seconds
 of transit in which the shadow matrix, which assumes the UAV on its orbit, does not hold).
+``route_in_view`` realises the choice (6.7, Fig. 6.11) by A* over the cells whose centre,
+at the flight altitude, sees the evader's cell, where such a route exists: on the Table 6.2
+board the losses left were in transit past the building inside the no-fly zone.
 """
 
 from __future__ import annotations
@@ -36,10 +39,10 @@ from typing import Any
 
 import numpy as np
 
-from mpctrack.games.board import Board, distance_map
+from mpctrack.games.board import Board, astar, distance_map, visibility
 from mpctrack.games.payoffs import BoardGame, pursuer_matrix, zero_sum_matrix
-from mpctrack.interfaces import Context
-from mpctrack.planners.board import BoardOptions, BoardPlanner
+from mpctrack.interfaces import Context, Decision, Observation
+from mpctrack.planners.board import BoardOptions, BoardPlanner, CellRealiser, _safe_goal
 from mpctrack.problem.config import option
 from mpctrack.problem.registry import register_planner
 
@@ -59,6 +62,9 @@ class BoardGuardOptions(BoardOptions):
         "board-guard: weight of the pursuer's own cell term u(i) = w_move·D_uav(i), the "
         "distance map (Fig. 6.6) of the UAV's position: nearer orbits cost less transit "
         "(0 = none)", ge=0, default=0.0)
+    route_in_view: bool = option(
+        "board-guard: route (6.7, Fig. 6.11) over cells from which the evader's cell is in "
+        "view where such a route exists (else over every NFZ-clear cell)", default=False)
 
 
 def escape_set(board: Board, free: np.ndarray, start: int, radius: int) -> np.ndarray:
@@ -84,12 +90,61 @@ def guarded_values(Z: np.ndarray, escape: np.ndarray, nfz: np.ndarray) -> np.nda
     return np.where(nfz > 0, -np.inf, v)
 
 
+class InViewRealiser(CellRealiser):
+    """The realisation of 6.7 with a preferred route: A* over the cells from which the
+    evader's cell is in view (``in_view``), else, when no such route joins the UAV's cell
+    to the goal, over every NFZ-clear cell as :class:`CellRealiser` does."""
+
+    in_view: np.ndarray | None = None
+
+    def _route_from(self, cell: int) -> list[int] | None:
+        if self._route[0] != cell and self.in_view is not None:
+            strict = self.passable & self.in_view
+            strict[[cell, self.goal]] = self.passable[[cell, self.goal]]
+            route = astar(self.board, strict, cell, self.goal)
+            if route is not None:
+                self._route = (cell, route)
+        return super()._route_from(cell)
+
+
 class BoardGuardPlanner(BoardPlanner):
     """One pursuer, the escape-guarding maximin rule (see the module docstring)."""
 
     def __init__(self, ctx: Context, opts: BoardGuardOptions) -> None:
         super().__init__(ctx, opts, "minimax")
         self.opts: BoardGuardOptions = opts
+        if opts.route_in_view:
+            self.real = InViewRealiser(ctx, opts, self.k, self.real.orbit)
+        self.altitude = ctx.formulation.uavs[self.k].altitude
+
+    def _in_view(self, board: Board, target_xy: np.ndarray) -> np.ndarray:
+        """Cells whose centre, at the flight altitude, sees ``target_xy`` (line of sight
+        and the camera's range, eq. 6.1 for one evader cell) (m,) bool."""
+        c = board.centres
+        obs = np.column_stack([c, np.zeros((len(c), 2)), np.full(len(c), self.altitude)])
+        return visibility(self.model.world, obs, np.asarray(target_xy, float)[None],
+                          self.model.camera)[:, 0]
+
+    def decide(self, obs: Observation) -> Decision:
+        if not self.opts.route_in_view:
+            return super().decide(obs)
+        state = obs.uavs[self.k]
+        info: dict[str, Any] = {}
+        if obs.t >= self.next_play - 1e-9:  # as BoardPlanner.decide, plus the view map
+            self.next_play = obs.t + self.opts.replan_s
+            game = self.model.game(obs.target_xy, state[:2])
+            board = game.board
+            i_now = self.real.current_strategy(board, state)
+            goal, info = self._choose(game, state, i_now, board.middle)
+            goal, moved = _safe_goal(game, goal)
+            info["fallbacks"] = info.get("fallbacks", 0) + moved
+            self.real.set_goal(board, goal, self.model.passable(board))
+            self.real.in_view = self._in_view(board, obs.target_xy)
+        before = self.real.fallbacks
+        bank, over, _ = self.real.bank(state, obs.target_xy)
+        info["safety_overrides"] = over
+        info["fallbacks"] = info.get("fallbacks", 0) + self.real.fallbacks - before
+        return Decision(bank, info)
 
     def _choose(self, game: BoardGame, state: np.ndarray, i_now: int, j_now: int
                 ) -> tuple[int, dict[str, Any]]:
@@ -119,4 +174,5 @@ def _board_guard(ctx: Context, opts: BoardGuardOptions) -> BoardGuardPlanner:
     return BoardGuardPlanner(ctx, opts)
 
 
-__all__ = ["BoardGuardOptions", "BoardGuardPlanner", "escape_set", "guarded_values"]
+__all__ = ["BoardGuardOptions", "BoardGuardPlanner", "InViewRealiser", "escape_set",
+           "guarded_values"]

@@ -186,7 +186,8 @@ _single_table(
                 "`board-guard`, the pursuer's best worst case over the cells the evader can "
                 "reach in one king move (6.5.2) of the zero-sum equivalent game A − v(j), "
                 "any NFZ-clear cell of an 18 × 18 board of 5 m, keeping its orbit unless "
-                "another is better by 2; beyond the thesis."))
+                "another is better by 2, routed over cells that see the evader where it can; "
+                "beyond the thesis."))
 
 _single_table(
     "table-6.3", "Visibility ratios, medium obstacle density",
