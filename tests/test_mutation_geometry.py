@@ -183,6 +183,20 @@ def test_a_dome_taller_than_the_observer_only_blocks_the_segment() -> None:
                                                  np.array([100.0])))
     assert bool(tall.line_of_sight(obs, tgt))  # enters the cylinder at s = 1.5 only
     assert not bool(tall.line_of_sight(obs, behind))
+    block = World(BOUNDS, prisms=(shapely.box(-20.0, -20.0, 20.0, 20.0),),
+                  prism_heights=np.array([100.0]))  # and a prism taller than the UAV
+    assert bool(block.line_of_sight(obs, tgt))
+    assert not bool(block.line_of_sight(obs, behind))
+
+
+def test_a_target_under_a_roof_seen_from_straight_above() -> None:
+    """Observer right above the target (a sight line of zero ground length): hidden iff
+    the target stands inside the prism's footprint."""
+    world = World(BOUNDS, prisms=(shapely.box(0.0, 0.0, 10.0, 100.0),),
+                  prism_heights=np.array([20.0]))
+    under, beside = np.array([5.0, 50.0]), np.array([50.0, 5.0])
+    assert not bool(world.line_of_sight(np.array([*under, 60.0]), under))
+    assert bool(world.line_of_sight(np.array([*beside, 60.0]), beside))
 
 
 def test_prisms_after_every_target_is_hidden_and_mismatched_heights() -> None:

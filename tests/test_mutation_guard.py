@@ -176,6 +176,8 @@ def test_guard_defaults_and_a_world_without_zones() -> None:
     ac = DubinsAircraft(18.0, 100.0, math.radians(35), bank_rate_max=math.radians(20))
     open_world = World(np.array([-500.0, -500, 500, 500]))
     free = NFZGuard(open_world, ac, 1.0, 0.2)
+    loop_dt = 2 * math.pi / ac.omega_max / N_LOOP
+    assert free.margin == pytest.approx(2.0 + 0.5 * ac.speed * max(0.2, loop_dt))  # 2 m
     assert free.filter(np.zeros(4), 2.0) == (ac.bank_max, False)
     assert free.filter(np.zeros(4), -2.0) == (-ac.bank_max, False)
     assert free.filter(np.zeros(4), 0.1) == (0.1, False)

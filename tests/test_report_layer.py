@@ -396,3 +396,46 @@ def test_the_safety_columns_total_the_stored_runs() -> None:
             assert row[8] == total("safety_overrides", "guard_overrides")
             assert row[9] == total("solver_failures")
             assert row[10] == total("fallbacks")
+
+
+def test_paired_verdict_numbers_both_directions_and_without_data() -> None:
+    """Δ, its interval and p are those of the paired t-test on the differences, the
+    differences taken the way the finding points (theirs − ours when lower is better);
+    with no finite pair every number is missing and n is 0."""
+    from mpctrack.reproduce.stats import UNCLEAR, paired_verdict
+
+    ours, theirs = [1.0, 2.0, 4.5], [3.0, 5.0, 6.0]
+    for better, d in (("lower", [t - o for o, t in zip(ours, theirs, strict=True)]),
+                      ("higher", [o - t for o, t in zip(ours, theirs, strict=True)])):
+        v = paired_verdict(ours, theirs, better)
+        mean, half = statistics.fmean(d), T_975_2 * statistics.stdev(d) / math.sqrt(3)
+        assert v.diff == pytest.approx(mean) and v.n == 3
+        assert (v.low, v.high) == (pytest.approx(mean - half), pytest.approx(mean + half))
+    none = paired_verdict([math.nan, 1.0], [2.0, math.inf], "higher")
+    assert none.symbol == UNCLEAR and none.n == 0 and none.method == "no data"
+    for x in (none.diff, none.low, none.high, none.p):
+        assert isinstance(x, float) and math.isnan(x)
+
+
+def test_paired_verdict_methods_at_the_edges() -> None:
+    """One pair (not deterministic): no test, ≈; two unequal pairs: the t-test; equal
+    differences (within 1e-9 relative, 1e-12 absolute) are exact, p 0 (or 1 at Δ = 0);
+    differences 1e-6 apart or 1e-9 from zero are not "equal"."""
+    from mpctrack.reproduce.stats import UNCLEAR, paired_verdict
+
+    one = paired_verdict([2.0], [1.0], "higher")
+    assert (one.symbol, one.diff, one.n, one.method) == (UNCLEAR, 1.0, 1, "one pair")
+    assert all(math.isnan(x) for x in (one.low, one.high, one.p))
+    two = paired_verdict([1.0, 1.1], [0.0, 0.0], "higher")  # t = 21 with 1 dof: p ≈ 0.03
+    assert (two.symbol, two.method, two.n) == (HOLDS, "paired t", 2)
+    assert two.p == pytest.approx(0.0303, abs=1e-3)
+    exact = paired_verdict([3.0, 4.0], [1.0, 2.0], "higher")
+    assert (exact.symbol, exact.method, exact.n, exact.p) == (HOLDS, "exact (all pairs equal)",
+                                                              2, 0.0)
+    assert (exact.low, exact.high) == (2.0, 2.0)
+    tie = paired_verdict([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], "lower")
+    assert (tie.symbol, tie.p, tie.method) == (UNCLEAR, 1.0, "exact (all pairs equal)")
+    near = paired_verdict([1.0, 1.000001, 1.000002], [0.0, 0.0, 0.0], "higher")
+    assert (near.symbol, near.method) == (HOLDS, "paired t")
+    tiny = paired_verdict([0.0, 1e-9], [0.0, 0.0], "higher")
+    assert (tiny.symbol, tiny.method) == (UNCLEAR, "paired t")
