@@ -213,3 +213,15 @@ def test_condensed_rti_flies_like_multiple_shooting(form):
         res = simulate(form, PlannerSpec("ss", "nmpc", o), seed=0, duration=20.0)
         m = res.metrics
         assert m["solver_failures"] == 0 and m["nfz_incursions"] == 0, m
+
+
+def test_eigen_iterations_default_only_changes_the_condensed_solver(form):
+    """Multiple shooting keeps CasADi's own eigen-decomposition limit (the shipped default,
+    unchanged); condensed raises it (the dense Hessian: benchmarks/README.md), and
+    ``eig_iter`` overrides both."""
+    ms = _planner(form, compile=False, solver="rti")
+    ss = _planner(form, compile=False, solver="rti", transcription="single-shooting")
+    assert "max_iter_eig" not in ms._solver_opts(ms.opts)
+    assert ss._solver_opts(ss.opts)["max_iter_eig"] == 20000
+    o = dataclasses.replace(ms.opts, eig_iter=7)
+    assert ms._solver_opts(o)["max_iter_eig"] == 7

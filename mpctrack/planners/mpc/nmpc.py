@@ -74,6 +74,11 @@ class NMPCOptions(MPCOptions):
         default="multiple-shooting")
     convexify: Literal["eigen-reflect", "eigen-clip", "regularize"] = option(
         "sqpmethod/rti Hessian convexification", default="eigen-reflect")
+    eig_iter: int = option(
+        "iterations of sqpmethod's eigen decomposition for eigen-reflect/eigen-clip; 0: "
+        "CasADi's 50 with multiple shooting (small stage blocks), 20000 condensed (the dense "
+        "N × N Hessian: with 50, 15 of 120 RTI steps on ch5-road-simple stopped unsolved)",
+        ge=0, le=1000000, default=0)
     tol: float = option(
         "tolerance: ipopt/fatrop tol; sqpmethod primal 10·tol (m), dual 100·tol", gt=0,
         default=1e-6)
@@ -265,6 +270,9 @@ class NMPC(MPCProblem):
             qp["osqp"] = {"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True,
                           "max_iter": 10000}
         max_iter = min(opts.max_iter, 1) if opts.solver == "rti" else opts.max_iter
+        eig = opts.eig_iter or (20000 if opts.transcription == "single-shooting" else 0)
+        if eig:
+            common["max_iter_eig"] = eig
         return {**common, "qpsol": opts.qpsol, "qpsol_options": qp, "max_iter": max_iter,
                 "convexify_strategy": opts.convexify, "tol_pr": 10 * opts.tol,
                 "tol_du": 100 * opts.tol, "print_header": False, "print_iteration": False,
