@@ -25,6 +25,7 @@ from mpctrack.dynamics.xp import CASADI
 from mpctrack.interfaces import Decision
 from mpctrack.planners.mpc.nmpc import NMPC, NMPCOptions
 from mpctrack.problem import registry
+from mpctrack.problem.config import ConfigValueError, FormulationError
 from mpctrack.problem.schema import PlannerSpec
 from mpctrack.sim.loop import _streams, make_planners
 
@@ -40,6 +41,14 @@ RTI_GUESS_VARIANTS = [("rti-qrqp guess every 5", dict(solver="rti", qpsol="qrqp"
                                                       greedy_init_every=5)),
                       ("rti-qrqp guess D=11", dict(solver="rti", qpsol="qrqp",
                                                    fallback_bank_values=11))]
+# Issue 15 item 3 (compiled only): RTI with each QP solver, multiple shooting (MS) and
+# condensed (transcription = single-shooting, the N banks the only variables, a dense QP);
+# rti-qrqp and rti-hpipm MS are the rows above. A refused combination prints its reason.
+RTI_QP_VARIANTS = [(f"rti-{qp}{' condensed' if ss else ''}",
+                    dict(solver="rti", qpsol=qp,
+                         transcription="single-shooting" if ss else "multiple-shooting"))
+                   for ss in (False, True) for qp in ("qrqp", "hpipm", "daqp", "qpoases")
+                   if ss or qp in ("daqp", "qpoases")]
 PHASES = ("decide_ms", "decide_cpu_ms", "solve_ms", "prepare_ms", "fun_ms", "qp_ms",
           "rest_ms", "call_ms", "call_cpu_ms", "fun_cpu_ms", "qp_cpu_ms", "python_ms",
           "python_cpu_ms", "internal_cpu_ms")
@@ -91,12 +100,18 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
                            "steps": len(observations), "solvers": {}}
     planners: list[tuple[str, str, Any]] = []
     runs = [(label, o, ("compiled", "interpreted")) for label, o in JSON_SOLVERS]
-    runs += [(label, o, ("compiled",)) for label, o in RTI_GUESS_VARIANTS]
+    runs += [(label, o, ("compiled",)) for label, o in RTI_GUESS_VARIANTS + RTI_QP_VARIANTS]
+    refused: dict[str, str] = {}
     for label, o, modes in runs:
         for mode in modes:
             spec = with_horizon(derive(form, variant, "nmpc", nfz_substeps=1,
                                        compile=mode == "compiled", **o), n)
-            pl, build_s = build(PlannerSpec(label, "nmpc", spec.options))
+            try:
+                pl, build_s = build(PlannerSpec(label, "nmpc", spec.options))
+            except (ConfigValueError, FormulationError) as err:  # a refused combination
+                refused[label] = str(err)
+                print(f"  {label}: refused: {err}")
+                continue
             if mode == "compiled" and not pl.compiled:
                 print(f"  {label}: no compiler, compiled row skipped")
                 continue
@@ -221,6 +236,21 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
                         "mean_J_p": do_j}
         ok = [(m[mode]["decide_ms_median"], label, mode) for label, m in out["solvers"].items()
               for mode in m if m[mode]["mean_J_p"] <= do_j * 1.01 + 1e-12]
+        qp_labels = dict(RTI_QP_VARIANTS)
+        before = [r for r in ok if r[1] not in qp_labels]  # without the item-3 rows
+        out["speedup_vs_dompc_without_qp_variants"] = (
+            do_med / min(before)[0] if before else None)
+        out["rti_qp_variants"] = {
+            label: {"J_p_over_dompc": m["compiled"]["mean_J_p"] / do_j if do_j > 0 else np.nan,
+                    "decide_over_greedy": m["compiled"]["decide_ms_median"] / gw,
+                    "decide_over_greedy_cpu": m["compiled"]["decide_cpu_ms_median"] / gc,
+                    **{k: m["compiled"].get(k) for k in (
+                        "decide_ms_median", "decide_ms_p95", "decide_cpu_ms_median",
+                        "decide_cpu_ms_p95", "fun_cpu_ms_median", "qp_cpu_ms_median",
+                        "internal_cpu_ms_median", "python_cpu_ms_median", "mean_J_p",
+                        "failures")}}
+            for label, m in out["solvers"].items()
+            if (label in qp_labels or label in ("rti-qrqp", "rti-hpipm")) and "compiled" in m}
         if ok:
             t, label, mode = min(ok)
             out["speedup_vs_dompc"] = do_med / t
@@ -234,7 +264,17 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
     else:
         out["speedup_vs_dompc"] = None
         print("\ndo-mpc is not importable: install the optional extra `peers`")
-    for key in ("speedup_vs_dompc", "speedup_vs_dompc_cpu", "speedup_vs_dompc_solver",
+    out["refused"] = refused
+    for label, v in out.get("rti_qp_variants", {}).items():
+        print(f"- {label}: decide median/p95 {v['decide_ms_median']:.2f}/"
+              f"{v['decide_ms_p95']:.2f} ms, CPU {v['decide_cpu_ms_median']:.2f}/"
+              f"{v['decide_cpu_ms_p95']:.2f} ms (fun {v['fun_cpu_ms_median']:.2f}, QP "
+              f"{v['qp_cpu_ms_median']:.2f}, internal {v['internal_cpu_ms_median']:.2f}, "
+              f"Python {v['python_cpu_ms_median']:.2f}), mean J_p {v['mean_J_p']:.4g} = "
+              f"{v['J_p_over_dompc']:.4f} x do-mpc's, over greedy {v['decide_over_greedy']:.2f}"
+              f" wall / {v['decide_over_greedy_cpu']:.2f} CPU, failures {v['failures']}")
+    for key in ("speedup_vs_dompc", "speedup_vs_dompc_without_qp_variants",
+                "speedup_vs_dompc_cpu", "speedup_vs_dompc_solver",
                 "speedup_compiled", "rti_decide_over_greedy", "rti_decide_over_greedy_cpu",
                 "rti_guess_variants"):
         print(f"- {key}: {out.get(key)}")
