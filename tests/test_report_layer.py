@@ -8,6 +8,7 @@ import inspect
 import math
 import statistics
 
+import numpy as np
 import pytest
 
 from mpctrack.reproduce.spec import Cell, Samples, TableSpec, paired_check, render_table, tables
@@ -439,3 +440,33 @@ def test_paired_verdict_methods_at_the_edges() -> None:
     assert (near.symbol, near.method) == (HOLDS, "paired t")
     tiny = paired_verdict([0.0, 1e-9], [0.0, 0.0], "higher")
     assert (tiny.symbol, tiny.method) == (UNCLEAR, "paired t")
+
+
+def test_paired_verdict_bootstrap_is_the_documented_one() -> None:
+    """method="bootstrap": BCa over 9999 resamples from a fixed generator (seed 0), at the
+    1 − alpha level, significant when the interval excludes 0, the p-value the two-sided
+    share of resamples beyond 0 (at most 1); the same numbers on every call."""
+    from scipy import stats as st
+
+    from mpctrack.reproduce.stats import UNCLEAR, paired_verdict
+
+    rng = np.random.default_rng(18)
+    ours = rng.normal(0.3, 0.2, 14)
+    theirs = np.zeros(14)
+    for alpha in (0.05, 0.2):
+        v = paired_verdict(ours, theirs, "higher", alpha=alpha, method="bootstrap")
+        ref = st.bootstrap((ours,), np.mean, confidence_level=1 - alpha, n_resamples=9999,
+                           method="BCa", rng=np.random.default_rng(0))
+        dist = ref.bootstrap_distribution
+        p = min(1.0, 2 * min(np.mean(dist <= 0), np.mean(dist >= 0)))
+        assert (v.low, v.high) == (pytest.approx(ref.confidence_interval.low, rel=1e-12),
+                                   pytest.approx(ref.confidence_interval.high, rel=1e-12))
+        assert v.p == pytest.approx(p) and v.method == "paired bootstrap (BCa)"
+        assert v.symbol == HOLDS
+        again = paired_verdict(ours, theirs, "higher", alpha=alpha, method="bootstrap")
+        assert (again.low, again.high, again.p) == (v.low, v.high, v.p)
+    noise = paired_verdict(rng.normal(0.0, 0.05, 14), np.zeros(14), "higher",
+                           method="bootstrap")  # an interval about 0, well inside ±1
+    assert noise.symbol == UNCLEAR and -1 < noise.low < 0 < noise.high < 1
+    ties = paired_verdict([0.0] * 8 + [1.0, -1.0], [0.0] * 10, "higher", method="bootstrap")
+    assert ties.p == 1.0  # most resampled means are exactly 0: both shares exceed one half
