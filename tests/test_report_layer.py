@@ -465,8 +465,15 @@ def test_paired_verdict_bootstrap_is_the_documented_one() -> None:
         assert v.symbol == HOLDS
         again = paired_verdict(ours, theirs, "higher", alpha=alpha, method="bootstrap")
         assert (again.low, again.high, again.p) == (v.low, v.high, v.p)
-    noise = paired_verdict(rng.normal(0.0, 0.05, 14), np.zeros(14), "higher",
+    small = rng.normal(0.0, 0.05, 14)
+    noise = paired_verdict(small, np.zeros(14), "higher",
                            method="bootstrap")  # an interval about 0, well inside ±1
     assert noise.symbol == UNCLEAR and -1 < noise.low < 0 < noise.high < 1
+    dist = st.bootstrap((small,), np.mean, n_resamples=9999, method="BCa",
+                        rng=np.random.default_rng(0)).bootstrap_distribution
+    share = min(np.mean(dist <= 0), np.mean(dist >= 0))
+    assert 0.05 < share < 0.45 and noise.p == pytest.approx(2 * share)
+    with pytest.raises(ValueError, match="^method must be 't' or 'bootstrap', not 'z'$"):
+        paired_verdict([1.0, 2.0], [0.0, 0.0], "higher", method="z")
     ties = paired_verdict([0.0] * 8 + [1.0, -1.0], [0.0] * 10, "higher", method="bootstrap")
     assert ties.p == 1.0  # most resampled means are exactly 0: both shares exceed one half
