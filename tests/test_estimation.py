@@ -9,6 +9,8 @@ import math
 import networkx as nx
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mpctrack import find_formulation, load_formulation, simulate
 from mpctrack.problem.disturbances import DetectionConfig
@@ -174,3 +176,30 @@ def test_saved_log_keeps_detections_estimate_and_wind(tmp_path):
                                       err_msg=name)
     assert np.any(back.log.wind != 0.0)  # the run did fly through wind
     assert not back.stale and back.metrics == pytest.approx(res.metrics, nan_ok=True)
+
+
+@given(st.lists(st.floats(0.0, 1.0), min_size=1, max_size=60).filter(lambda w: sum(w) > 1e-3),
+       st.integers(0, 2**31))
+@settings(max_examples=200, deadline=None)
+def test_systematic_resampling_draws_each_particle_floor_or_ceil_of_n_w(w, seed):
+    """Systematic resampling's defining property: particle i appears ⌊N·wᵢ⌋ or ⌈N·wᵢ⌉
+    times (a plain count, not the algorithm)."""
+    from mpctrack.targets.estimation import systematic_resample
+
+    w = np.asarray(w) / np.sum(w)
+    idx = systematic_resample(w, np.random.default_rng(seed))
+    counts = np.bincount(idx, minlength=len(w))
+    assert len(idx) == len(w) and counts.sum() == len(w)
+    nw = len(w) * w
+    assert np.all(counts >= np.floor(nw - 1e-9)) and np.all(counts <= np.ceil(nw + 1e-9))
+
+
+def test_a_seeded_noisy_run_in_wind_repeats_itself_exactly():
+    """Same formulation and seed, same numbers: the road particle filter's resampling
+    draws from the run's stream, not numpy's global state (which made these differ)."""
+    form = load_formulation(find_formulation("ch5-wind-w7-noisy"))
+    a = simulate(form, "greedy-pred", seed=0, duration=120)
+    np.random.seed(12345)  # noqa: NPY002 (the global state must not matter)
+    b = simulate(form, "greedy-pred", seed=0, duration=120)
+    np.testing.assert_array_equal(a.log.est_xy, b.log.est_xy)
+    np.testing.assert_array_equal(a.log.uav, b.log.uav)

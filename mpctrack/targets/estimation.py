@@ -13,7 +13,8 @@ Thesis 5.1 assumes "a precise UAV and target pose estimate"; its first item of f
 * :class:`RoadParticleFilter` — a particle filter on the road graph (the road-constrained
   estimation the thesis cites in 5.4.2): particles hold an edge, a distance along it and a
   speed; at a node they take a random onward road; the likelihood mixes a Gaussian with a
-  clutter floor; systematic resampling (``filterpy.monte_carlo``).
+  clutter floor; systematic resampling drawn from the run's own generator
+  (:func:`systematic_resample`; filterpy's draws from numpy's global state).
 
 Every estimator answers :meth:`estimate` (position, velocity at the current time). The
 simulator (``sim/loop.py``) gives planners the posterior at the last accepted detection
@@ -28,7 +29,6 @@ from typing import Any
 import numpy as np
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
-from filterpy.monte_carlo import systematic_resample
 
 __all__ = ["Detector", "KalmanEstimator", "RoadParticleFilter", "make_estimator"]
 
@@ -240,7 +240,7 @@ class RoadParticleFilter:
             return False
         self.w = w / w.sum()
         if 1.0 / np.sum(self.w**2) < 0.5 * len(self.w):
-            idx = systematic_resample(self.w)
+            idx = systematic_resample(self.w, self.rng)
             self.a, self.b, self.s, self.v = self.a[idx], self.b[idx], self.s[idx], self.v[idx]
             self.w = np.full(len(self.w), 1.0 / len(self.w))
         if best < 1e-3:  # only clutter-like evidence: not a sighting
@@ -254,6 +254,18 @@ class RoadParticleFilter:
         d = self.pos[self.b] - self.pos[self.a]
         u = d / np.maximum(np.linalg.norm(d, axis=1), 1e-9)[:, None]
         return self.w @ xy, self.w @ (u * self.v[:, None])
+
+
+def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Indices of a systematic resampling of ``weights`` (Kitagawa 1996): N points
+    (u + k)/N, k = 0..N-1, one uniform offset u, through the cumulative weights. Particle
+    i is drawn ⌊N·wᵢ⌋ or ⌈N·wᵢ⌉ times. The algorithm of ``filterpy.monte_carlo``'s, whose
+    offset comes from numpy's global random state: it made a seeded run differ from
+    itself (issue 17's robustness table), so the offset here comes from the run's stream."""
+    n = len(weights)
+    cum = np.cumsum(weights)
+    cum[-1] = 1.0  # against rounding
+    return np.searchsorted(cum, (rng.random() + np.arange(n)) / n, side="right")
 
 
 def make_estimator(cfg: Any, world: Any, v_max: float, rng: np.random.Generator) -> Any:
