@@ -90,6 +90,16 @@ def reference_filter(world: World, ac: DubinsAircraft, hold: float, dt: float, b
                 e, te = step(e, side * bm, loop_dt), te + loop_dt
                 w = min(w, clearance(e, te))
             best = max(best, w)
+            if wx or wy:  # in a mean wind: turn this way into the wind, then hold it
+                up = math.atan2(-wy, -wx)
+                e, te, w, turning = s, t, math.inf, True
+                for h in [dt] * n_roll + [loop_dt] * N_LOOP:
+                    err = math.remainder(up - e[2], 2 * math.pi)
+                    turning = turning and abs(err) > ac.omega_max * h
+                    bank = side * bm if turning else math.atan(-ac.speed * err / (h * g))
+                    e, te = step(e, bank, h), te + h
+                    w = min(w, clearance(e, te))
+                best = max(best, w)
         return min(worst, best)
 
     grid = np.linspace(-bm, bm, n_candidates)
@@ -149,8 +159,10 @@ def test_guard_decides_as_the_reference(case: int) -> None:
         ac = DubinsAircraft(rng.uniform(12, 25), 100.0, math.radians(rng.uniform(*banks_deg)),
                             bank_rate_max=None if rate is None else math.radians(rate))
         guard = NFZGuard(world, ac, hold, dt, buffer, wind=wind, gust_max=gust)
-        for _ in range(8):
-            state = near_state(world, ac, rng, guard.reach)
+        # in a mean wind the reach includes the upwind leg: draw states from its nearer half
+        band = guard.reach if guard.upwind is None else 0.5 * guard.reach
+        for _ in range(16):
+            state = near_state(world, ac, rng, band)
             cmd = float(rng.uniform(-1.3, 1.3) * ac.bank_max)
             bank, flag = guard.filter(state, cmd)
             ref_bank, ref_flag, slack = reference_filter(world, ac, hold, dt, buffer, state,
@@ -215,6 +227,8 @@ def test_the_shortcut_reach_is_the_farthest_an_escape_can_go(case: int) -> None:
         w = math.hypot(*(wind or (0.0, 0.0))) + gust
         horizon = hold + t_roll + dt + 2 * math.pi / ac.omega_max
         want += (w + gust) * horizon
+    if wind is not None and math.hypot(*wind) > 0:  # the upwind leg: a loop's time straight
+        want += ac.speed * 2 * math.pi / ac.omega_max - 2 * ac.rho_min
     assert guard.reach == pytest.approx(want, rel=1e-12)
 
 

@@ -140,7 +140,7 @@ def _random_world(rng: np.random.Generator) -> World:
     return World(np.array([-3000.0, -3000, 3000, 3000]), 0.0, centers, radii)
 
 
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10_000), wind_speed=st.floats(0.0, 7.0),
        wind_dir=st.floats(-math.pi, math.pi), gust=st.floats(0.0, 3.0))
 def test_guard_keeps_out_of_nfzs_under_gusts_up_to_its_bound(seed, wind_speed, wind_dir, gust):
@@ -148,12 +148,29 @@ def test_guard_keeps_out_of_nfzs_under_gusts_up_to_its_bound(seed, wind_speed, w
     aiming at the nearest NFZ: 0 incursions, and the guard had to act."""
     rng = np.random.default_rng(seed)
     world = _random_world(rng)
-    ac = DubinsAircraft(12.0, 80.0, math.radians(35))
+    # the flight test's 12 m/s aircraft and the chapter-5 one (15 m/s, ρ_min 32.8 m), whose
+    # escape circle drifts about 140 m in one loop at 7 + 3 m/s
+    ac = DubinsAircraft(12.0 if seed % 2 else 15.0, 80.0, math.radians(35))
     mean = (wind_speed * math.cos(wind_dir), wind_speed * math.sin(wind_dir))
     guard = NFZGuard(world, ac, 1.0, 0.2, 2.0, wind=mean, gust_max=gust)
-    worst, overrides = _fly(world, guard, ac, mean, gust, rng)
+    worst, overrides = _fly(world, guard, ac, mean, gust, rng, steps=1000)
     assert worst >= 0.0
     assert overrides > 0
+
+
+def test_guard_turns_into_the_wind_where_every_escape_circle_drifts_into_a_zone():
+    """A found case (issue 17's full robustness run had one like it): a 15 m/s aircraft,
+    7 m/s mean wind, 3 m/s gusts, an adversary aiming at zones. With escape circles only,
+    the guard found no clear candidate near a zone downwind and entered it by 37 m; with
+    the upwind escapes it stays out."""
+    rng = np.random.default_rng(0)
+    world = _random_world(rng)
+    a = rng.uniform(-math.pi, math.pi)
+    mean = (7 * math.cos(a), 7 * math.sin(a))
+    ac = DubinsAircraft(15.0, 50.0, math.radians(35))
+    guard = NFZGuard(world, ac, 1.0, 0.2, 2.0, wind=mean, gust_max=3.0)
+    worst, overrides = _fly(world, guard, ac, mean, 3.0, rng, steps=2000)
+    assert worst >= 0.0 and overrides > 0
 
 
 def test_a_guard_assuming_still_air_is_blown_into_a_zone():

@@ -26,6 +26,11 @@ is accepted when its clearance exceeds the margin by ``gust_max·τ``, and the s
 spacing uses the worst-case ground speed v + |w̄| + gust_max. Without the recursive
 guarantee of still air (an escape circle drifts downwind), this is a check over the
 guard's horizon, re-made at every decision; tests/test_wind.py checks it in random worlds.
+In a mean wind the escapes also include turning into the wind and holding that heading
+(left or right about): an escape circle drifts |w̄|·T_loop downwind (about 100 m for a
+15 m/s aircraft in 7 m/s), so near a zone downwind every circle fails, while the upwind
+leg gains ground at v − |w̄| − gust_max (issue 17: without it a 15 m/s aircraft in 7 m/s
+wind with 3 m/s gusts entered a zone by 37 m in a random world).
 """
 
 from __future__ import annotations
@@ -73,6 +78,11 @@ class NFZGuard:
             self.reach += w * horizon + gust_max * horizon
             v = v + w
         self.margin = buffer + 0.5 * max(v * dt, v * self.loop_dt * 1.0)
+        # the heading into the mean wind, for the upwind escapes (None in still air)
+        wx, wy = wind or (0.0, 0.0)
+        self.upwind = math.atan2(-wy, -wx) if math.hypot(wx, wy) > 0 else None
+        if self.upwind is not None:  # a straight upwind leg reaches past the circle's 2ρ
+            self.reach += aircraft.speed * n_loop * self.loop_dt - 2 * aircraft.rho_min
 
     def _min_clearance(self, state: np.ndarray, hold_banks: np.ndarray) -> np.ndarray:
         """For each hold bank (c,), min clearance over hold then the best escape circle."""
@@ -101,7 +111,29 @@ class NFZGuard:
                 worst = np.minimum(worst, self.world.nfz_clearance(e[:, :2])
                                    - gust * (t_roll + (j + 1) * self.loop_dt))
             best_escape = np.maximum(best_escape, worst)
+            if self.upwind is not None:
+                best_escape = np.maximum(best_escape, self._upwind_escape(s, side, t_hold))
         return np.minimum(worst_hold, best_escape)
+
+    def _upwind_escape(self, s: np.ndarray, side: float, t_hold: float) -> np.ndarray:
+        """Min clearance of the escape that rolls to ``side``·φ_max, turns that way until
+        it heads into the mean wind, then holds that heading (a bank that nulls the heading
+        error within one sample), over the same time as the circle escapes."""
+        ac, dt, gust = self.ac, self.dt, self.gust_max
+        e, worst = s.copy(), np.full(len(s), np.inf)
+        turning = np.ones(len(s), bool)
+        t = t_hold
+        steps = [dt] * self.n_roll + [self.loop_dt] * self.n_loop
+        for h in steps:
+            err = np.remainder(self.upwind - e[:, 2] + math.pi, 2 * math.pi) - math.pi
+            # done turning once the heading error is within one sample's full-bank turn
+            turning &= np.abs(err) > ac.omega_max * h
+            # ψ̇ = −(g/v)·tan φ (eq. 2.3): the bank that turns by err in one sample
+            hold = np.clip(np.arctan(-ac.speed * err / (h * ac.g)), -ac.bank_max, ac.bank_max)
+            e = ac.step_array(e, np.where(turning, side * ac.bank_max, hold), h)
+            t += h
+            worst = np.minimum(worst, self.world.nfz_clearance(e[:, :2]) - gust * t)
+        return worst
 
     def filter(self, state: np.ndarray, bank_cmd: float) -> tuple[float, bool]:
         """The command to fly and whether it differs from ``bank_cmd``."""
