@@ -124,7 +124,8 @@ EQUIVALENTS = ROOT / "benchmarks" / "mutation-equivalents.toml"
 TARGETS: dict[str, tuple[str, ...]] = {
     # the NFZ guard (thesis 3.3.1, Fig. 5.2)
     "mpctrack/planners/safety.py": ("NFZGuard.__init__", "NFZGuard._min_clearance",
-                                    "NFZGuard.filter", "guard_wind", "make_guard", "guarded"),
+                                    "NFZGuard._upwind_escape", "NFZGuard.filter",
+                                    "guard_wind", "make_guard", "guarded"),
     # exact line of sight and NFZ clearance (3.3)
     "mpctrack/world/world.py": ("signed_distance", "World.nfz_clearance",
                                 "World.line_of_sight", "World.shadow_centres"),

@@ -319,3 +319,22 @@ def test_guarded_without_a_guard_flies_the_command() -> None:
     assert (bank, True) == guard.filter(state, 0.0)
     far = np.array([-400.0, 0.0, 0.0, 0.0])
     assert guarded(guard, far, 0.125) == (0.125, 0)
+
+
+@pytest.mark.parametrize("wind", [(7.0, 0.0), (0.0, -7.0), (0.6, 0.5)])
+def test_upwind_escapes_in_winds_along_an_axis_and_in_light_wind(wind) -> None:
+    """The upwind escapes exist for any mean wind, along either axis or light (< 1 m/s),
+    and follow the wind when its heading error wraps past ±π (wind along +x: upwind is
+    π): the guard's clearances equal the plain-loop reference's for states near zones."""
+    rng = np.random.default_rng([18, 17, int(100 + 10 * wind[0]), int(100 + 10 * wind[1])])
+    ac = DubinsAircraft(15.0, 80.0, math.radians(35))
+    for _ in range(3):
+        world = random_world(rng)
+        guard = NFZGuard(world, ac, 1.0, 0.2, 2.0, wind=wind, gust_max=1.0)
+        assert guard.upwind == pytest.approx(math.atan2(-wind[1], -wind[0]))
+        for _ in range(6):
+            state = near_state(world, ac, rng, 0.5 * guard.reach)
+            reference_filter(world, ac, 1.0, 0.2, 2.0, state, 0.0, wind, 1.0)
+            tried, clear = reference_filter.last
+            np.testing.assert_allclose(guard._min_clearance(state, np.array(tried)), clear,
+                                       rtol=0, atol=1e-6)
