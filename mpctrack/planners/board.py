@@ -368,11 +368,16 @@ class BoardPlanner:
             goal, moved = _safe_goal(game, goal)
             info["fallbacks"] = info.get("fallbacks", 0) + moved
             self.real.set_goal(board, goal, self.model.passable(board))
+            self._new_goal(board, obs)
         before = self.real.fallbacks
         bank, over, _ = self.real.bank(state, obs.target_xy)
         info["safety_overrides"] = over
         info["fallbacks"] = info.get("fallbacks", 0) + self.real.fallbacks - before
         return Decision(bank, info)
+
+    def _new_goal(self, board: Any, obs: Observation) -> None:
+        """Called after each new play has set the realisation's goal (a hook for
+        subclasses; the board planners themselves need nothing here)."""
 
 
 def _single(rule: Rule, doc: str) -> None:

@@ -41,8 +41,8 @@ import numpy as np
 
 from mpctrack.games.board import Board, astar, distance_map, visibility
 from mpctrack.games.payoffs import BoardGame, pursuer_matrix, zero_sum_matrix
-from mpctrack.interfaces import Context, Decision, Observation
-from mpctrack.planners.board import BoardOptions, BoardPlanner, CellRealiser, _safe_goal
+from mpctrack.interfaces import Context, Observation
+from mpctrack.planners.board import BoardOptions, BoardPlanner, CellRealiser
 from mpctrack.problem.config import option
 from mpctrack.problem.registry import register_planner
 
@@ -125,26 +125,10 @@ class BoardGuardPlanner(BoardPlanner):
         return visibility(self.model.world, obs, np.asarray(target_xy, float)[None],
                           self.model.camera)[:, 0]
 
-    def decide(self, obs: Observation) -> Decision:
-        if not self.opts.route_in_view:
-            return super().decide(obs)
-        state = obs.uavs[self.k]
-        info: dict[str, Any] = {}
-        if obs.t >= self.next_play - 1e-9:  # as BoardPlanner.decide, plus the view map
-            self.next_play = obs.t + self.opts.replan_s
-            game = self.model.game(obs.target_xy, state[:2])
-            board = game.board
-            i_now = self.real.current_strategy(board, state)
-            goal, info = self._choose(game, state, i_now, board.middle)
-            goal, moved = _safe_goal(game, goal)
-            info["fallbacks"] = info.get("fallbacks", 0) + moved
-            self.real.set_goal(board, goal, self.model.passable(board))
+    def _new_goal(self, board: Board, obs: Observation) -> None:
+        """With ``route_in_view``, each play also gives the realisation its view map."""
+        if self.opts.route_in_view:
             self.real.in_view = self._in_view(board, obs.target_xy)
-        before = self.real.fallbacks
-        bank, over, _ = self.real.bank(state, obs.target_xy)
-        info["safety_overrides"] = over
-        info["fallbacks"] = info.get("fallbacks", 0) + self.real.fallbacks - before
-        return Decision(bank, info)
 
     def _choose(self, game: BoardGame, state: np.ndarray, i_now: int, j_now: int
                 ) -> tuple[int, dict[str, Any]]:
