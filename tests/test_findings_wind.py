@@ -40,32 +40,32 @@ def _checks(kind: str):
                 yield pytest.param(spec, check, id=f"{name}-{k}")
 
 
+def _verdict_with(spec, check, cell: tuple[str, str], shift: float) -> str:
+    """The check's verdict on runs where ``cell`` sees ``shift`` (+ 0.01 per seed) more."""
+    def value(key, s):
+        v = _base(s)
+        if key == cell:
+            v[VIS] += shift + 0.01 * s * (1 if shift > 0 else -1)
+        return v
+    _, verdict = check(_samples(spec, value))
+    assert isinstance(verdict, Verdict)
+    return verdict.symbol
+
+
 @pytest.mark.parametrize("spec,check", list(_checks("costs_visibility")))
 def test_a_harsher_condition_costs_visibility_both_ways(spec, check) -> None:
     cv = inspect.getclosurevars(check).nonlocals
     harsh = (cv["row"], cv["harsh"])
-    for sign, expected in ((-1.0, HOLDS), (+1.0, REVERSED)):
-        def value(key, s, sign=sign):
-            v = _base(s)
-            if key == harsh:
-                v[VIS] += sign * (0.2 + 0.01 * s)
-            return v
-        _, verdict = check(_samples(spec, value))
-        assert isinstance(verdict, Verdict) and verdict.symbol == expected
+    assert _verdict_with(spec, check, harsh, -0.2) == HOLDS
+    assert _verdict_with(spec, check, harsh, +0.2) == REVERSED
 
 
 @pytest.mark.parametrize("spec,check", list(_checks("knowing_helps")))
 def test_knowing_the_wind_helps_both_ways(spec, check) -> None:
     cv = inspect.getclosurevars(check).nonlocals
     aware = (cv["aware"], cv["col"])
-    for sign, expected in ((+1.0, HOLDS), (-1.0, REVERSED)):
-        def value(key, s, sign=sign):
-            v = _base(s)
-            if key == aware:
-                v[VIS] += sign * (0.2 + 0.01 * s)
-            return v
-        _, verdict = check(_samples(spec, value))
-        assert isinstance(verdict, Verdict) and verdict.symbol == expected
+    assert _verdict_with(spec, check, aware, +0.2) == HOLDS
+    assert _verdict_with(spec, check, aware, -0.2) == REVERSED
 
 
 @pytest.mark.parametrize("spec,check", list(_checks("_spiral_near_70")))
