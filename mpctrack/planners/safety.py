@@ -96,29 +96,31 @@ class NFZGuard:
             worst_hold = np.minimum(worst_hold, self.world.nfz_clearance(s[:, :2])
                                     - gust * (j + 1) * dt)
         t_hold = self.n_hold * dt
-        best_escape = np.full(c, -np.inf)
-        for side in (-1.0, 1.0):
-            e = s.copy()
-            worst = np.full(c, np.inf)
-            cmd = np.full(c, side * ac.bank_max)
-            for j in range(self.n_roll):
-                e = ac.step_array(e, cmd, dt)
-                worst = np.minimum(worst, self.world.nfz_clearance(e[:, :2])
-                                   - gust * (t_hold + (j + 1) * dt))
-            t_roll = t_hold + self.n_roll * dt
-            for j in range(self.n_loop):
-                e = ac.step_array(e, cmd, self.loop_dt)
-                worst = np.minimum(worst, self.world.nfz_clearance(e[:, :2])
-                                   - gust * (t_roll + (j + 1) * self.loop_dt))
-            best_escape = np.maximum(best_escape, worst)
-            if self.upwind is not None:
-                best_escape = np.maximum(best_escape, self._upwind_escape(s, side, t_hold))
+        # both sides in one (2c,) batch, rows [:c] left (−φ_max), [c:] right (+φ_max): numpy
+        # works element by element, so each row's numbers equal a one-side rollout's
+        e = np.concatenate([s, s])
+        cmd = np.repeat([-ac.bank_max, ac.bank_max], c)
+        worst = np.full(2 * c, np.inf)
+        for j in range(self.n_roll):
+            e = ac.step_array(e, cmd, dt)
+            worst = np.minimum(worst, self.world.nfz_clearance(e[:, :2])
+                               - gust * (t_hold + (j + 1) * dt))
+        t_roll = t_hold + self.n_roll * dt
+        for j in range(self.n_loop):
+            e = ac.step_array(e, cmd, self.loop_dt)
+            worst = np.minimum(worst, self.world.nfz_clearance(e[:, :2])
+                               - gust * (t_roll + (j + 1) * self.loop_dt))
+        best_escape = np.maximum(worst[:c], worst[c:])
+        if self.upwind is not None:
+            up = self._upwind_escape(np.concatenate([s, s]), np.repeat([-1.0, 1.0], c), t_hold)
+            best_escape = np.maximum(best_escape, np.maximum(up[:c], up[c:]))
         return np.minimum(worst_hold, best_escape)
 
-    def _upwind_escape(self, s: np.ndarray, side: float, t_hold: float) -> np.ndarray:
-        """Min clearance of the escape that rolls to ``side``·φ_max, turns that way until
-        it heads into the mean wind, then holds that heading (a bank that nulls the heading
-        error within one sample), over the same time as the circle escapes."""
+    def _upwind_escape(self, s: np.ndarray, side: np.ndarray, t_hold: float) -> np.ndarray:
+        """Min clearance of the escape that rolls to ``side``·φ_max (one side ±1 per row),
+        turns that way until it heads into the mean wind, then holds that heading (a bank
+        that nulls the heading error within one sample), over the same time as the circle
+        escapes."""
         ac, dt, gust = self.ac, self.dt, self.gust_max
         e, worst = s.copy(), np.full(len(s), np.inf)
         turning = np.ones(len(s), bool)
