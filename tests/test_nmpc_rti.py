@@ -22,18 +22,23 @@ INFOS: list[dict] = []
 
 def _spy(ctx, opts):
     pl = NMPC(ctx, opts)
-    guess, decide = pl.greedy_guess, pl.decide
+    guess, guess_and_cost, decide = pl.greedy_guess, pl.greedy_guess_and_cost, pl.decide
 
     def greedy_guess(*a, **k):
         CALLS.append(pl.decisions - 1)  # prepare counts the decision before guessing
         return guess(*a, **k)
+
+    def greedy_guess_and_cost(*a, **k):  # prepare's guess (with the shifted guess's J_p)
+        CALLS.append(pl.decisions - 1)
+        return guess_and_cost(*a, **k)
 
     def spied(obs) -> Decision:
         d = decide(obs)
         INFOS.append(d.info)
         return d
 
-    pl.greedy_guess, pl.decide = greedy_guess, spied
+    pl.greedy_guess, pl.greedy_guess_and_cost = greedy_guess, greedy_guess_and_cost
+    pl.decide = spied
     return pl
 
 

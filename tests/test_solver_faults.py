@@ -1,7 +1,8 @@
 """Solver faults injected mid-run, for every registered planner.
 
 An :class:`Injector` monkeypatches the numeric entry points of the optimisation
-libraries — CasADi ``nlpsol`` Functions (``Function.__call__`` / ``stats``), OSQP
+libraries — CasADi ``nlpsol`` Functions (``Function.__call__`` / ``stats``, and the MPC
+planners' buffered call of them, ``Buffered.__call__`` / ``stats``), OSQP
 (``OSQP.solve``), cvxpy (``Problem.solve``) and HiGHS (``highspy.Highs.run``) — so that
 a window of calls in the middle of the run fails in one of three ways:
 
@@ -35,6 +36,7 @@ import pytest
 import scenarios as sc
 
 from mpctrack import load_formulation
+from mpctrack.planners.mpc.buffered import Buffered
 from mpctrack.problem import registry
 from mpctrack.problem.config import FormulationError
 from mpctrack.sim import loop as sim
@@ -110,6 +112,29 @@ class Injector:
 
         mp.setattr(casadi.Function, "__call__", call)
         mp.setattr(casadi.Function, "stats", stats)
+        b_call, b_stats = Buffered.__call__, Buffered.stats
+
+        def buffered(fb, *args, **kwargs):  # the MPC planners call nlpsol through its buffer
+            if not fb.f.is_a("Nlpsol", True) or not inj.hit("casadi"):
+                inj.limited.discard(id(fb))
+                return b_call(fb, *args, **kwargs)
+            if inj.mode == "exception":
+                raise RuntimeError("injected CasADi failure")
+            out = b_call(fb, *args, **kwargs)
+            if inj.mode == "iteration-limit":
+                inj.limited.add(id(fb))
+                return out
+            return {k: np.full(np.shape(v), np.nan) for k, v in out.items()}
+
+        def buffered_stats(fb):
+            st = b_stats(fb)
+            if id(fb) in inj.limited:
+                st = dict(st, success=False, return_status="Maximum_Iterations_Exceeded",
+                          unified_return_status="SOLVER_RET_LIMITED")
+            return st
+
+        mp.setattr(Buffered, "__call__", buffered)
+        mp.setattr(Buffered, "stats", buffered_stats)
 
         o_solve = osqp.OSQP.solve
 

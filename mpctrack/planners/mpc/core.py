@@ -41,7 +41,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import casadi
@@ -57,7 +57,9 @@ from mpctrack.costs.thesis import (
 )
 from mpctrack.dynamics.xp import CASADI
 from mpctrack.interfaces import Decision, Observation
+from mpctrack.planners.mpc.buffered import Buffered
 from mpctrack.planners.mpc.codegen import compiled_functions
+from mpctrack.planners.mpc.horizon import Step, Stored, assign_slots, shift_plan
 from mpctrack.planners.safety import guarded, make_guard
 from mpctrack.planners.search import (
     Greedy,
@@ -66,6 +68,7 @@ from mpctrack.planners.search import (
     SearchOptions,
     astar_search,
     bank_values,
+    constant_bank_rollout,
     greedy_search,
     reach_heuristic,
     resample_path,
@@ -136,61 +139,6 @@ class MPCOptions(SearchOptions):
 
 
 # ------------------------------------------------------------------- shared problem
-def assign_slots(previous: list[int | None], wanted: Sequence[int]) -> list[int | None]:
-    """Stable slot assignment: obstacles already in a slot keep it, new ones fill free
-    slots in the order given (most relevant first); ``None`` marks an empty slot."""
-    keep = set(wanted)
-    slots = [s if s in keep else None for s in previous]
-    placed = {s for s in slots if s is not None}
-    free = [i for i, s in enumerate(slots) if s is None]
-    for obj in wanted:
-        if not free:
-            break
-        if obj not in placed:
-            slots[free.pop(0)] = obj
-    return slots
-
-
-def shift_plan(u: np.ndarray, stages: int) -> np.ndarray | None:
-    """A bank plan advanced by ``stages`` steps, the last bank held (None if exhausted)."""
-    n = len(u)
-    if stages >= n:
-        return None
-    return np.concatenate([u[stages:], np.full(stages, u[-1])])
-
-
-@dataclass
-class Stored:
-    """The last accepted plan: when it was made, its banks and (NMPC) its multipliers."""
-
-    t: float
-    u: np.ndarray
-    lam_x: np.ndarray | None = None
-    lam_g: np.ndarray | None = None
-
-
-@dataclass
-class Step:
-    """One decision's data, from :meth:`MPCProblem.prepare` to the solver."""
-
-    t: float
-    state: np.ndarray  # (4,) x, y, ψ, φ
-    targets: np.ndarray  # (N, 2) predicted target positions
-    stage: Any  # exact numpy J_i^d of the search planners (depth index → cost)
-    p: np.ndarray  # NLP parameters
-    nfz: np.ndarray  # (3, Kn) slot centres and radii
-    active: np.ndarray  # (Kn,) slot holds a real NFZ
-    occ: np.ndarray  # (2, Ko) occluder slot centres
-    partners: list[np.ndarray]  # partner paths (N, 2)
-    counts: dict[str, int]
-    shift: int = 0  # whole intervals elapsed since the stored plan
-    shifted: np.ndarray | None = None  # the stored plan shifted (None: none or exhausted)
-    duals: tuple[np.ndarray, np.ndarray] | None = None
-    init: str = "shift"  # shift | hold | greedy
-    guess_u: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    guess_x: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
-
-
 class MPCProblem:
     """The chapter-5 OCP shared by NMPC and LTV-MPC (see the module docstring).
 
@@ -241,7 +189,7 @@ class MPCProblem:
         self.decisions = 0  # decisions prepared so far (greedy_init_every)
         self.nfz_only = dataclasses.replace(self.scene, occ_centers=np.zeros((0, 2)),
                                             occ_radii=np.zeros(0))
-        self._roll, self._sub = self._rollout_functions()
+        self._roll, self._sub = (Buffered(f) for f in self._rollout_functions())
 
     # ------------------------------------------------------------ symbolic pieces
     def n_params(self) -> int:
@@ -328,12 +276,12 @@ class MPCProblem:
 
     def rollout(self, state: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Feasible banks (bounds, rate) and the states X_0 … X_N they fly (unwrapped ψ)."""
-        uf, xs = self._roll(np.asarray(state, float), np.asarray(u, float))
-        return np.asarray(uf).ravel(), np.asarray(xs)
+        uf, xs = self._roll(state, u)
+        return uf.ravel(), xs
 
     def sub_states(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
         """States at the N·m+1 shooting nodes of feasible banks ``u`` (exact sub-arcs)."""
-        return np.asarray(self._sub(np.asarray(state, float), np.asarray(u, float)))
+        return self._sub(state, u)[0]
 
     def select(self, state: np.ndarray, targets: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, int]]:
@@ -346,7 +294,8 @@ class MPCProblem:
         p = state[:2]
         park = p + FAR
         sc, o = self.scene, self.opts
-        nfz = np.tile(np.array([[park[0]], [park[1]], [0.0]]), (1, self.Kn))
+        nfz = np.zeros((3, self.Kn))
+        nfz[0], nfz[1] = park[0], park[1]
         active = np.zeros(self.Kn, bool)
         dropped_n = dropped_o = 0
         if self.Kn:
@@ -355,23 +304,27 @@ class MPCProblem:
             want = want[np.argsort(clear[want], kind="stable")]
             dropped_n = max(0, len(want) - self.Kn)
             self.nfz_slot_ids = assign_slots(self.nfz_slot_ids, list(want[:self.Kn]))
-            for s, i in enumerate(self.nfz_slot_ids):
-                if i is not None:
-                    nfz[:, s] = [*sc.nfz_centers[i], sc.nfz_radii[i]]
-                    active[s] = True
-        occ = np.tile(park[:, None], (1, self.Ko))
+            full = [s for s, i in enumerate(self.nfz_slot_ids) if i is not None]
+            ids = [self.nfz_slot_ids[s] for s in full]
+            nfz[:2, full], nfz[2, full] = sc.nfz_centers[ids].T, sc.nfz_radii[ids]
+            active[full] = True
+        occ = np.empty((2, self.Ko))
+        occ[0], occ[1] = park[0], park[1]
         if self.Ko:
             c1, r_sh = o.cost.c1, o.cost.r_sh
-            d_ot = np.linalg.norm(sc.occ_centers[:, None] - targets[None], axis=2).min(axis=1)
+            # |o − t| as √(Δx² + Δy²): the numbers of np.linalg.norm over the last axis (the
+            # same products and one sum), without its (n_occ, N, 2) temporaries
+            dx = sc.occ_centers[:, 0, None] - targets[None, :, 0]
+            dy = sc.occ_centers[:, 1, None] - targets[None, :, 1]
+            d_ot = np.sqrt(dx * dx + dy * dy).min(axis=1)
             d_op = np.linalg.norm(sc.occ_centers - p, axis=1)
             slackness = d_ot - (d_op + self.reach) / c1  # < R_sh: may contribute
             want = np.flatnonzero(slackness < r_sh)
             want = want[np.argsort(slackness[want], kind="stable")]
             dropped_o = max(0, len(want) - self.Ko)
             self.occ_slot_ids = assign_slots(self.occ_slot_ids, list(want[:self.Ko]))
-            for s, i in enumerate(self.occ_slot_ids):
-                if i is not None:
-                    occ[:, s] = sc.occ_centers[i]
+            full = [s for s, i in enumerate(self.occ_slot_ids) if i is not None]
+            occ[:, full] = sc.occ_centers[[self.occ_slot_ids[s] for s in full]].T
         return nfz, active, occ, {"nfz_dropped": dropped_n, "occ_dropped": dropped_o}
 
     def params(self, targets: np.ndarray, nfz: np.ndarray, occ: np.ndarray,
@@ -393,6 +346,19 @@ class MPCProblem:
         k, _, cost = greedy_search(self.ac, state, self.fallback.banks, self.N, self.dT, stage,
                                    self.weights)
         return np.full(self.N, self.fallback.banks[k]), cost
+
+    def greedy_guess_and_cost(self, state: np.ndarray, stage: Any, xs: np.ndarray
+                              ) -> tuple[np.ndarray, float, float]:
+        """:meth:`greedy_guess` and :meth:`exact_cost` of states ``xs`` (N+1, 4) from one
+        call of ``stage`` over the D constant-bank paths and ``xs`` stacked: ``(banks (N,),
+        J_p, J_p of xs)``, the same numbers as the two calls (the D rows' costs are the same
+        (D, N) @ (N,) product as :func:`greedy_search`'s, ties to the earliest bank)."""
+        banks, d = self.fallback.banks, len(self.fallback.banks)
+        states = constant_bank_rollout(self.ac, state, banks, self.N, self.dT)
+        j = stage(np.concatenate([states, xs[None, 1:]]), np.arange(self.N))
+        costs = j[:d] @ self.weights
+        k = int(np.argmin(costs))
+        return np.full(self.N, banks[k]), float(costs[k]), float(j[d] @ self.weights)
 
     def astar_guess(self, state: np.ndarray, stage: Any, near: Scene,
                     targets: np.ndarray, paths: Sequence[np.ndarray]) -> tuple[np.ndarray, float]:
@@ -435,11 +401,14 @@ class MPCProblem:
         seeds = []
         due = self.decisions % o.greedy_init_every == 0 or step.shifted is None
         self.decisions += 1
-        if o.greedy_init and due:
-            seeds.append(("greedy", *self.greedy_guess(state, stage)))
+        best = None  # the exact J_p of the shifted guess, only to compare
+        if o.greedy_init and due:  # one stage call for the D paths and the shifted guess
+            u, cost, best = self.greedy_guess_and_cost(state, stage, step.guess_x)
+            seeds.append(("greedy", u, cost))
         if self.astar_banks is not None:
             seeds.append(("astar", *self.astar_guess(state, stage, near, targets, paths)))
-        best = self.exact_cost(step.guess_x, stage) if seeds else 0.0  # only to compare
+        if seeds and best is None:
+            best = self.exact_cost(step.guess_x, stage)
         for name, u, cost in seeds:
             if cost < best:
                 best, step.init, step.duals = cost, name, None

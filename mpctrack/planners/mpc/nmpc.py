@@ -46,6 +46,7 @@ import casadi
 import numpy as np
 
 from mpctrack.dynamics.xp import CASADI
+from mpctrack.planners.mpc.buffered import Buffered
 from mpctrack.planners.mpc.codegen import compiled_nlpsol
 from mpctrack.planners.mpc.core import MPCOptions, MPCProblem, Step, Stored
 from mpctrack.problem.config import ConfigValueError, option
@@ -133,11 +134,24 @@ class NMPC(MPCProblem):
         nlp, self.lay = self._build_nlp()
         plugin, sopts = self._plugin(opts)[0], self._solver_opts(opts)
         lib = compiled_nlpsol("nmpc", plugin, nlp, sopts) if opts.compile else None
-        self.solver = lib if lib is not None else casadi.nlpsol("nmpc", plugin, nlp, sopts)
+        # called through its FunctionBuffer: numpy in and out, no DM objects per decision
+        self.solver = Buffered(lib if lib is not None else
+                               casadi.nlpsol("nmpc", plugin, nlp, sopts))
         self.compiled = lib is not None
         self.build_s = time.perf_counter() - t0
         self.lbx, self.ubx = self._bounds()
         self.lbg, self.ubg = self.constraint_bounds()  # constant per planner
+        # index arrays of the layout, made once (pack, unpack and solve use them every call)
+        lay = self.lay
+        self._xi = np.stack(lay.x) if lay.x else np.zeros((0, 4), int)
+        self._bi = np.asarray(lay.bank, int)
+        self._slack_rows = np.array([j for j, idx in enumerate(lay.slack) if len(idx)], int)
+        self._slack_idx = (np.stack([lay.slack[j] for j in self._slack_rows])
+                           if len(self._slack_rows) else np.zeros((0, 0), int))
+        self._slack_all = np.concatenate(lay.slack) if lay.slack else np.zeros(0, int)
+        # per-node slack and NFZ-row indices of nodes 1 … N·m (equal lengths), for the shift
+        self._node_groups = [np.stack(groups[1:]).reshape(lay.nodes - 1, -1)
+                             for groups in (lay.slack, lay.g_nfz)]
         self.last: dict[str, np.ndarray] | None = None
 
     # ------------------------------------------------------------------- building
@@ -301,22 +315,21 @@ class NMPC(MPCProblem):
         slacks are set to the least that makes the guess feasible."""
         w = np.zeros(self.lay.nw)
         if self.lay.x:
-            w[np.stack(self.lay.x)] = sub
-        w[self.lay.bank] = u
+            w[self._xi] = sub
+        w[self._bi] = u
         if self.slack:
             d = np.linalg.norm(sub[:, None, :2] - nfz[:2].T[None], axis=2)  # (nodes, Kn)
             need = np.maximum(nfz[2][None] + self.opts.nfz_margin - d, 0.0)
-            for j, idx in enumerate(self.lay.slack):
-                if len(idx):
-                    w[idx] = need[j]
+            if len(self._slack_rows):
+                w[self._slack_idx] = need[self._slack_rows]
         return w
 
     def unpack(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(sub-node states (N·m+1, 4), banks (N,))`` of a decision vector (condensed:
         no states in it, an empty (0, 4) array)."""
         w = np.asarray(w, float).ravel()
-        sub = w[np.stack(self.lay.x)] if self.lay.x else np.zeros((0, 4))
-        return sub, w[self.lay.bank]
+        sub = w[self._xi] if self.lay.x else np.zeros((0, 4))
+        return sub, w[self._bi]
 
     def _shift_duals(self, duals: tuple[np.ndarray, np.ndarray], shift: int
                      ) -> tuple[np.ndarray, np.ndarray]:
@@ -327,9 +340,9 @@ class NMPC(MPCProblem):
             nodes = lay.nodes
             src = np.minimum(np.arange(nodes) + jm, nodes - 1)
             new_x, new_g = np.zeros_like(lam_x), np.zeros_like(lam_g)
-            for groups, lam, new in ((lay.slack, lam_x, new_x), (lay.g_nfz, lam_g, new_g)):
-                for j in range(1, nodes):
-                    new[groups[j]] = lam[groups[src[j]]]
+            for grid, lam, new in zip(self._node_groups, (lam_x, lam_g), (new_x, new_g),
+                                      strict=True):  # node j ← node src[j], j = 1 … N·m
+                new[grid] = lam[grid[src[1:] - 1]]
             ints = np.minimum(np.arange(self.N) + shift, self.N - 1)
             new_x[lay.bank] = lam_x[np.asarray(lay.bank)[ints]]
             if lay.g_rate:
@@ -377,7 +390,8 @@ class NMPC(MPCProblem):
         _, u = self.unpack(w)
         self.last = {"w": w, "g": np.asarray(sol["g"], float).ravel(), "lbg": lbg, "ubg": ubg,
                      "lbx": lbx, "ubx": ubx}
-        info = {"status": status, "iterations": iters, "nlp_cost": float(sol["f"]),
+        info = {"status": status, "iterations": iters,
+                "nlp_cost": float(np.asarray(sol["f"], float).ravel()[0]),
                 "fun_ms": 1e3 * sum(float(v) for k, v in st.items()
                                     if k.startswith("t_wall_nlp")),
                 "qp_ms": 1e3 * float(st.get("t_wall_QP", 0.0)),
@@ -386,7 +400,7 @@ class NMPC(MPCProblem):
                 "qp_cpu_ms": 1e3 * float(st.get("t_proc_QP", 0.0)),
                 "call_ms": call_ms, "call_cpu_ms": call_cpu_ms}
         if self.slack:
-            info["slack_max_m"] = float(np.max(w[np.concatenate(self.lay.slack)], initial=0.0))
+            info["slack_max_m"] = float(np.max(w[self._slack_all], initial=0.0))
         stored = Stored(0.0, u.copy(), np.asarray(sol["lam_x"], float).ravel(),
                         np.asarray(sol["lam_g"], float).ravel())
         return ok, u.copy(), info, stored
