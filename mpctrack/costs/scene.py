@@ -60,7 +60,11 @@ class Scene:
         t = np.asarray(target_xy, float).reshape(-1, 2)
         keep_nfz = np.linalg.norm(self.nfz_centers - p, axis=1) < r_cr + self.nfz_radii + reach
         if len(self.occ_radii):
-            d_ot = np.linalg.norm(self.occ_centers[:, None] - t[None], axis=2).min(axis=1)
+            # min |o − t| as √ of the least Δx² + Δy²: np.linalg.norm's numbers (√ is
+            # monotone), without its (n_occ, k, 2) temporaries
+            dx = self.occ_centers[:, 0, None] - t[None, :, 0]
+            dy = self.occ_centers[:, 1, None] - t[None, :, 1]
+            d_ot = np.sqrt((dx * dx + dy * dy).min(axis=1))
             d_op = np.linalg.norm(self.occ_centers - p, axis=1)
             keep_occ = d_ot - (d_op + reach) / c1 < r_sh
         else:

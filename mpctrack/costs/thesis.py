@@ -161,14 +161,14 @@ class TargetCostOptions:
 def _grid(values: list[Any], consts: list[np.ndarray], xp: Namespace) -> list[Any]:
     """Broadcast expressions ``values`` (...) against obstacle constants ``consts`` (k,).
 
-    Returns the values then the constants, each on the (..., k) grid (numpy) or as an
+    Returns the values then the constants, the values on the (..., k) grid and the
+    constants as given, (k,), which numpy broadcasts against them (numpy), or each as an
     (r × k) matrix (CasADi: scalars and (r × 1) columns; CasADi broadcasts scalars only).
     """
-    if xp.name == "numpy":
-        arrs = np.broadcast_arrays(*[np.asarray(v, float) for v in values])
-        k = len(consts[0])
-        return [a[..., None] + np.zeros(k) for a in arrs] + \
-            [np.broadcast_to(c, arrs[0].shape + (k,)) for c in consts]
+    if xp.name == "numpy":  # (np.broadcast_arrays/broadcast_to cost more than the arithmetic)
+        arrs = [np.asarray(v, float) for v in values]
+        zero = np.zeros(np.broadcast(*arrs).shape + (len(consts[0]),))
+        return [a[..., None] + zero for a in arrs] + list(consts)
     vals = [v if isinstance(v, casadi.SX | casadi.MX | casadi.DM) else casadi.DM(float(v))
             for v in values]
     rows = max(v.shape[0] for v in vals)

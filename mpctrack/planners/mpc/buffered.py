@@ -43,6 +43,7 @@ class Buffered:
         self.shapes_out = [tuple(f.size_out(i)) for i in range(f.n_out())]
         self._buf, self._eval = f.buffer()
         self._totals: dict[str, float] = {}
+        self._keys: list[str] | None = None
         self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
         self.res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
         for i, a in enumerate(self.args):
@@ -80,9 +81,11 @@ class Buffered:
         every evaluation for per-call figures). The buffer's memory adds its call counters
         and timers (``n_call_*``, ``t_proc_*``, ``t_wall_*``) up over evaluations, where the
         plain call starts them from zero; the rest (status, iterations) is the last call's."""
-        st = dict(self._buf.stats())
-        totals = {k: v for k, v in st.items() if k.startswith(ACCUMULATED)
-                  and isinstance(v, int | float) and not isinstance(v, bool)}
+        st = self._buf.stats()
+        if self._keys is None:  # the counters and timers of this function (fixed per solver)
+            self._keys = [k for k, v in st.items() if k.startswith(ACCUMULATED)
+                          and isinstance(v, int | float) and not isinstance(v, bool)]
+        totals = {k: st[k] for k in self._keys if k in st}
         for k, v in totals.items():
             st[k] = v - self._totals.get(k, 0)
         self._totals = totals

@@ -312,11 +312,11 @@ class MPCProblem:
         occ[0], occ[1] = park[0], park[1]
         if self.Ko:
             c1, r_sh = o.cost.c1, o.cost.r_sh
-            # |o − t| as √(Δx² + Δy²): the numbers of np.linalg.norm over the last axis (the
-            # same products and one sum), without its (n_occ, N, 2) temporaries
+            # min |o − t| as √ of the least Δx² + Δy²: np.linalg.norm's numbers (the same
+            # products and sum; √ is monotone), without its (n_occ, N, 2) temporaries
             dx = sc.occ_centers[:, 0, None] - targets[None, :, 0]
             dy = sc.occ_centers[:, 1, None] - targets[None, :, 1]
-            d_ot = np.sqrt(dx * dx + dy * dy).min(axis=1)
+            d_ot = np.sqrt((dx * dx + dy * dy).min(axis=1))
             d_op = np.linalg.norm(sc.occ_centers - p, axis=1)
             slackness = d_ot - (d_op + self.reach) / c1  # < R_sh: may contribute
             want = np.flatnonzero(slackness < r_sh)
