@@ -344,6 +344,90 @@ def strategy_shadow(board: Board, world: World, altitude: float, camera: Camera 
     return 1.0 - seen.reshape(m, k, board.m).mean(axis=1)
 
 
+def _pair_shadow(world: World, observers: np.ndarray, targets: np.ndarray,
+                 camera: Camera | None) -> np.ndarray:
+    """``1 − mean`` over the K observers of ``observers`` (p, K, 5) of "target p seen"
+    (``targets`` (p, 2)): :func:`strategy_shadow` for p (strategy, cell) pairs, with the
+    same line-of-sight and capture-zone booleans, in chunks bounding memory."""
+    out, k = np.empty(len(observers)), observers.shape[1]
+    step = max(1, LOS_CHUNK // max(1, k * max(1, world.n_occluders)))
+    for a in range(0, len(out), step):
+        o, t = observers[a:a + step], targets[a:a + step, None, :]
+        seen = world.line_of_sight(o[:, :, [0, 1, 4]], t)
+        if camera is not None:
+            seen &= camera.sees(o[:, :, :4], o[:, :, 4], t)
+        out[a:a + step] = 1.0 - seen.mean(axis=1)
+    return out
+
+
+def _razor_edge(world: World, box: tuple[float, float, float, float]) -> bool:
+    """An occluder left out of :func:`local_world` ``(box)`` within rounding distance of
+    the box (1e-6·(1 + X) m, X the largest coordinate): only such a one could, left out,
+    change a float line-of-sight boolean of a segment in the box."""
+    discs = [o for o in (world.cylinders, world.domes) if len(o)]
+    x = max([*map(abs, box)] + [float((np.abs(o.centers).max(1) + o.radii).max()) for o in discs])
+    tol, (x0, y0, x1, y1) = 1e-6 * (1.0 + x), box
+    for o in discs:
+        c = o.centers
+        gap = np.hypot(c[:, 0] - np.clip(c[:, 0], x0, x1), c[:, 1] - np.clip(c[:, 1], y0, y1))
+        if np.any((gap > o.radii) & (gap <= o.radii + tol)):
+            return True
+    rect = shapely.box(*box)
+    return any(not poly.intersects(rect) and poly.distance(rect) <= tol for poly in world.prisms)
+
+
+class ShadowPairs:
+    """Arena-wide store of :func:`strategy_shadow` entries by absolute lattice cells.
+
+    ``S[i, j]`` of a board depends only on the two cells' places on the lattice
+    ``cell·ℤ²`` (a centre is ``(index + 0.5)·cell`` from its absolute index, the orbit
+    about it likewise), so boards that overlap share entries: a board one cell over from
+    a known one costs one new row and column of (strategy, cell) pairs instead of m².
+    An entry is the value :func:`strategy_shadow` computes for any board holding both
+    cells: the line of sight of a segment in the board's box does not depend on which of
+    the occluders outside the box are tested (:func:`local_world`), except for one within
+    rounding distance of the box, and a board with such an occluder (:func:`_razor_edge`)
+    is computed by :func:`strategy_shadow` itself and not stored (counted in ``bypassed``;
+    ``computed`` and ``reused`` count pairs)."""
+
+    def __init__(self, world: World, altitude: float, camera: Camera | None,
+                 orbit_radius: float, samples: int, nx: int, ny: int) -> None:
+        self.world, self.altitude, self.camera = world, altitude, camera
+        self.orbit, self.samples, self.nx, self.ny = orbit_radius, samples, nx, ny
+        self.rows: dict[tuple[int, int], np.ndarray] = {}  # observer cell → (2ny−1)(2nx−1)
+        r, c = np.divmod(np.arange(nx * ny), nx)
+        # flat offset of cell j relative to strategy cell i in a row of the store
+        self.offsets = ((r[None] - r[:, None] + ny - 1) * (2 * nx - 1)
+                        + (c[None] - c[:, None] + nx - 1))
+        self.rc, self.computed, self.reused, self.bypassed = (r, c), 0, 0, 0
+
+    def shadow(self, board: Board) -> np.ndarray:
+        """``S`` (m × m) of ``board``, bit-identical to :func:`strategy_shadow`'s."""
+        box = board.bbox(pad=self.orbit)
+        if (board.nx, board.ny) != (self.nx, self.ny) or _razor_edge(self.world, box):
+            self.bypassed += 1
+            return strategy_shadow(board, self.world, self.altitude, self.camera, self.orbit,
+                                   self.samples)
+        (r, c), m = self.rc, board.m
+        keys = list(zip((board.corner[0] + c).tolist(), (board.corner[1] + r).tolist(),
+                        strict=True))
+        rows = np.full((m, (2 * self.nx - 1) * (2 * self.ny - 1)), np.nan)
+        for n in [n for n, key in enumerate(keys) if key in self.rows]:
+            rows[n] = self.rows[keys[n]]
+        S = rows[np.arange(m)[:, None], self.offsets]
+        i_p, j_p = np.nonzero(np.isnan(S))
+        self.reused += m * m - len(i_p)
+        if len(i_p):
+            self.computed += len(i_p)
+            obs = orbit_observers(board, self.altitude, self.orbit, self.samples)
+            vals = _pair_shadow(local_world(self.world, box), obs[i_p], board.centres[j_p],
+                                self.camera)
+            S[i_p, j_p] = rows[i_p, self.offsets[i_p, j_p]] = vals
+            for i in np.unique(i_p).tolist():
+                self.rows[keys[i]] = rows[i].copy()
+        return S
+
+
 # ------------------------------------------------------------------ realisation (6.7)
 
 _SQRT2 = math.sqrt(2.0)

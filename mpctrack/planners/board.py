@@ -69,6 +69,7 @@ from mpctrack.games import (
 )
 from mpctrack.games.board import (
     Board,
+    ShadowPairs,
     astar,
     nearest_passable,
     nfz_map,
@@ -97,6 +98,7 @@ from mpctrack.problem.config import ConfigValueError, option
 from mpctrack.problem.registry import register_planner
 
 SHADOW_CACHE = 64  # boards whose strategy shadow matrix a planner keeps
+PAIR_CACHE = True  # also keep its entries arena-wide by cell pair (ShadowPairs; same numbers)
 
 
 @dataclass(frozen=True)
@@ -228,30 +230,30 @@ class BoardModel:
     team, the first commanded UAV's altitude, camera and orbit stand for both."""
 
     def __init__(self, ctx: Context, opts: BoardOptions, orbit: float) -> None:
-        self.opts = opts
-        self.world = ctx.world
-        k = ctx.uav
-        self.altitude = ctx.formulation.uavs[k].altitude
-        self.camera = ctx.cameras[k] if opts.camera_shadow else None
+        self.opts, self.world = opts, ctx.world
+        self.altitude = ctx.formulation.uavs[ctx.uav].altitude
+        self.camera = ctx.cameras[ctx.uav] if opts.camera_shadow else None
         self.orbit = orbit
         self._prox: np.ndarray | None = None
         self._shadow: dict[tuple, np.ndarray] = {}
+        # the heading a point observer arrives with matters only to a limited-FOV camera
+        fov = self.camera is not None and self.camera.cfg.kind != "disk"
+        self.cacheable = not (fov and orbit == 0)
+        self.pairs = ShadowPairs(self.world, self.altitude, self.camera, orbit, opts.orbit_samples,
+                                 opts.cells, opts.cells) if PAIR_CACHE and self.cacheable else None
 
     def game(self, target_xy: np.ndarray, uav_xy: np.ndarray) -> BoardGame:
         o = self.opts
         board = Board.around(target_xy, o.cell_size, o.cells)
-        # the heading a point observer arrives with matters only to a limited-FOV camera
-        fov = self.camera is not None and self.camera.cfg.kind != "disk"
-        key = board.key
-        cacheable = not (fov and self.orbit == 0)
-        shadow = self._shadow.get(key) if cacheable else None
+        shadow = self.pairs.shadow(board) if self.pairs is not None else (  # by cell pair
+            self._shadow.get(board.key) if self.cacheable else None)
         if shadow is None:
             shadow = strategy_shadow(board, self.world, self.altitude, self.camera, self.orbit,
                                      o.orbit_samples, uav_xy)
-            if cacheable:
+            if self.cacheable:
                 if len(self._shadow) >= SHADOW_CACHE:
                     self._shadow.pop(next(iter(self._shadow)))
-                self._shadow[key] = shadow
+                self._shadow[board.key] = shadow
         if self._prox is None:
             self._prox = proximity_matrix(board)
         return build_game(board, self.world, self.altitude, orbit_radius=self.orbit,

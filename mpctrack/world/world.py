@@ -147,22 +147,42 @@ class World:
         blocked = np.zeros(len(tgt), dtype=bool)
         d = obs[:, :2] - tgt  # (n, 2) horizontal direction target → observer
         h = obs[:, 2]
-        dd = np.sum(d * d, axis=1)[:, None]  # (n, 1)
+        dd = np.sum(d * d, axis=1)  # (n,)
+        # Prefilter (conservative): only the (segment, disc) pairs whose horizontal
+        # bounding boxes meet, the disc grown by tol, are evaluated. Any other pair has
+        # |point − centre|² − R² ≥ tol² all along the segment, far above the rounding of
+        # the quadratic (≲ 200·2⁻⁵³·X² for coordinates |·| ≤ X; tol = 1e-6·(1 + X)), so
+        # its q is > 0 and it would not block: the booleans are those of the full test.
+        # Each evaluated pair runs the same float operations as the full (n, m) test.
+        lo = np.minimum(tgt, obs[:, :2])
+        hi = np.maximum(tgt, obs[:, :2])
         for occ, dome in ((self.cylinders, False), (self.domes, True)):
-            if not len(occ):
+            if not len(occ) or not len(tgt):
                 continue
-            rel = tgt[:, None, :] - occ.centers[None]  # (n, m, 2)
-            b = 2.0 * np.einsum("nmk,nk->nm", rel, d)
-            c = np.sum(rel * rel, axis=2)
-            r2 = occ.radii[None] ** 2
+            cen, rad = occ.centers, occ.radii
+            x = max(float(np.abs(lo).max()), float(np.abs(hi).max()),
+                    float((np.abs(cen).max(axis=1) + rad).max()))
+            reach = rad + 1e-6 * (1.0 + x)
+            near = ((lo[:, None, 0] <= cen[None, :, 0] + reach)
+                    & (hi[:, None, 0] >= cen[None, :, 0] - reach)
+                    & (lo[:, None, 1] <= cen[None, :, 1] + reach)
+                    & (hi[:, None, 1] >= cen[None, :, 1] - reach))
+            n_i, m_i = np.nonzero(near)
+            if not len(n_i):
+                continue
+            rel = tgt[n_i] - cen[m_i]  # (p, 2)
+            dn = d[n_i]
+            b = 2.0 * (rel[:, 0] * dn[:, 0] + rel[:, 1] * dn[:, 1])
+            c = rel[:, 0] * rel[:, 0] + rel[:, 1] * rel[:, 1]
+            r2 = (rad ** 2)[m_i]
             if dome:
-                a = dd / r2 + (h[:, None] / occ.heights[None]) ** 2
+                a = dd[n_i] / r2 + (h[n_i] / occ.heights[m_i]) ** 2
                 q = min_convex_quadratic(a, b / r2, c / r2 - 1.0, 0.0, 1.0)
             else:
                 with np.errstate(divide="ignore"):
-                    s_top = np.minimum(1.0, occ.heights[None] / h[:, None])
-                q = min_convex_quadratic(np.broadcast_to(dd, b.shape), b, c - r2, 0.0, s_top)
-            blocked |= np.any(q <= 0.0, axis=1)
+                    s_top = np.minimum(1.0, occ.heights[m_i] / h[n_i])
+                q = min_convex_quadratic(dd[n_i], b, c - r2, 0.0, s_top)
+            blocked[n_i[q <= 0.0]] = True
         for poly, height in zip(self.prisms, self.prism_heights, strict=True):
             todo = ~blocked
             if not todo.any():
