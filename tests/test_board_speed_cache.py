@@ -84,3 +84,26 @@ def test_run_same_with_and_without_store(name, planner, monkeypatch):
     timing = {k for k in a.metrics if "ms" in k or k in ("wall_s", "realtime_factor")}
     assert {k: v for k, v in a.metrics.items() if k not in timing} == \
         {k: v for k, v in b.metrics.items() if k not in timing}
+
+
+def test_team_matrix_in_place_is_bit_identical(high):
+    """team_matrix builds V_team (6.7–6.11) in place: the same floats as the expression it
+    replaced, for the full (m, m, m) tensor and against one evader cell."""
+    from mpctrack.games.payoffs import PursuerWeights, build_game, team_matrix
+
+    def expression(game, w, evader_cell=None):  # noqa: ANN001, ANN202 - as of b99d2b5
+        cols = slice(None) if evader_cell is None else evader_cell
+        s = game.shadow[:, cols]
+        near = game.proximity[:, cols] + game.same[:, cols]
+        per = (-w.w_nfz * w.w_pursuer * game.nfz + w.w_center * game.centre)
+        if evader_cell is None:
+            per = per[:, None]
+        both_hidden = s[:, None] * s[None, :]
+        return (per[:, None] + per[None, :] - w.w_shadow * w.w_evader * both_hidden
+                + w.w_prox * (near[:, None] + near[None, :]))
+
+    board = Board.around(np.array([-20.0, 10.0]), 5.0, 8)
+    game = build_game(board, high.world, 40.0, orbit_radius=18.25, samples=4)
+    for w in (PursuerWeights(), PursuerWeights(w_shadow=3.7, w_prox=0.3, w_center=2.9)):
+        for j in (None, 0, 27):
+            np.testing.assert_array_equal(team_matrix(game, w, j), expression(game, w, j))

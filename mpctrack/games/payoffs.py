@@ -251,9 +251,15 @@ def team_matrix(game: BoardGame, w: PursuerWeights, evader_cell: int | None = No
     per = (-w.w_nfz * w.w_pursuer * game.nfz + w.w_center * game.centre)  # (6.8), (6.11)
     if evader_cell is None:
         per = per[:, None]
-    both_hidden = s[:, None] * s[None, :]  # (6.9)
-    return (per[:, None] + per[None, :] - w.w_shadow * w.w_evader * both_hidden
-            + w.w_prox * (near[:, None] + near[None, :]))  # (6.10)
+    # (per_1 + per_2 − w_sh·w_E·S_1·S_2) + w_prox·(near_1 + near_2), in this order, in
+    # place: two (m, m, m) arrays instead of six
+    out = np.multiply(s[:, None], s[None, :])  # (6.9)
+    out *= w.w_shadow * w.w_evader
+    np.subtract(per[:, None] + per[None, :], out, out=out)
+    near2 = np.add(near[:, None], near[None, :])
+    near2 *= w.w_prox  # (6.10)
+    out += near2
+    return out
 
 
 def team_evader_matrix(game: BoardGame, w: EvaderWeights) -> np.ndarray:
