@@ -139,6 +139,13 @@ class MPCOptions(SearchOptions):
 
 
 # ------------------------------------------------------------------- shared problem
+def _dist(c: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """|c_i − p| for centres c (n, 2): the numbers of ``np.linalg.norm(c − p, axis=1)`` (the
+    same products and sum), without its overhead (slot selection runs every decision)."""
+    dx, dy = c[:, 0] - p[0], c[:, 1] - p[1]
+    return np.sqrt(dx * dx + dy * dy)
+
+
 class MPCProblem:
     """The chapter-5 OCP shared by NMPC and LTV-MPC (see the module docstring).
 
@@ -299,7 +306,7 @@ class MPCProblem:
         active = np.zeros(self.Kn, bool)
         dropped_n = dropped_o = 0
         if self.Kn:
-            clear = np.linalg.norm(sc.nfz_centers - p, axis=1) - sc.nfz_radii
+            clear = _dist(sc.nfz_centers, p) - sc.nfz_radii
             want = np.flatnonzero(clear < self.reach + max(o.nfz_margin, self.r_cr))
             want = want[np.argsort(clear[want], kind="stable")]
             dropped_n = max(0, len(want) - self.Kn)
@@ -317,7 +324,7 @@ class MPCProblem:
             dx = sc.occ_centers[:, 0, None] - targets[None, :, 0]
             dy = sc.occ_centers[:, 1, None] - targets[None, :, 1]
             d_ot = np.sqrt((dx * dx + dy * dy).min(axis=1))
-            d_op = np.linalg.norm(sc.occ_centers - p, axis=1)
+            d_op = _dist(sc.occ_centers, p)
             slackness = d_ot - (d_op + self.reach) / c1  # < R_sh: may contribute
             want = np.flatnonzero(slackness < r_sh)
             want = want[np.argsort(slackness[want], kind="stable")]
