@@ -160,9 +160,8 @@ class World:
             if not len(occ) or not len(tgt):
                 continue
             cen, rad = occ.centers, occ.radii
-            x = max(float(np.abs(lo).max()), float(np.abs(hi).max()),
-                    float((np.abs(cen).max(axis=1) + rad).max()))
-            reach = rad + 1e-6 * (1.0 + x)
+            x = max(float(hi.max()), -float(lo.min()), float(np.abs(cen).max() + rad.max()))
+            reach = rad + 1e-6 * (1.0 + x)  # X bounds every |coordinate| (lo ≤ hi)
             near = ((lo[:, None, 0] <= cen[None, :, 0] + reach)
                     & (hi[:, None, 0] >= cen[None, :, 0] - reach)
                     & (lo[:, None, 1] <= cen[None, :, 1] + reach)
