@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import casadi
 import numpy as np
 import pytest
 from test_nmpc import _formulation, _obs, _planner
@@ -219,3 +220,24 @@ def test_pack_and_dual_shift_equal_the_per_node_loops(form, transcription):
         if lay.x:
             new_x[lay.x[0]] = 0.0
         assert np.array_equal(got[0], new_x) and np.array_equal(got[1], new_g)
+
+
+def test_buffered_failures_raise_and_left_out_inputs_take_defaults():
+    """A failed solve raises RuntimeError through the buffer as through the plain call
+    (error_on_fail); inputs left out, by name or position, take the function's defaults
+    whatever an earlier call put in the buffer."""
+    x = casadi.SX.sym("x", 2)
+    rosen = {"x": x, "f": (1 - x[0]) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2, "g": x[0]}
+    solver = casadi.nlpsol("s", "ipopt", rosen, {"print_time": False, "error_on_fail": True,
+                                                 "ipopt": {"print_level": 0, "sb": "yes",
+                                                           "max_iter": 2}})
+    with pytest.raises(RuntimeError):
+        solver(x0=[-1.0, 1.0])
+    with pytest.raises(RuntimeError):
+        Buffered(solver)(x0=[-1.0, 1.0])
+    a, b = casadi.SX.sym("a"), casadi.SX.sym("b")
+    f = casadi.Function("f", [a, b], [a - 2 * b], ["a", "b"], ["r"], {"default_in": [0, 3]})
+    fb = Buffered(f)
+    assert fb(1.0, 5.0)[0].item() == -9.0
+    assert fb(1.0)[0].item() == float(f(a=1.0)["r"]) == -5.0
+    assert fb(a=1.0, b=5.0)["r"].item() == -9.0 and fb(a=1.0)["r"].item() == -5.0

@@ -62,8 +62,11 @@ class Buffered:
             a[:] = v.ravel(order="F") if v.ndim > 1 else v
 
     def evaluate(self) -> list[np.ndarray]:
-        """Evaluate on the inputs already in ``args``; copies of the outputs."""
+        """Evaluate on the inputs already in ``args``; copies of the outputs. A non-zero
+        return flag raises RuntimeError, as the plain call does."""
         self._eval()
+        if self._buf.ret():
+            raise RuntimeError(f"{self.f.name()}: evaluation failed (flag {self._buf.ret()})")
         return [np.array(r.reshape(s, order="F"), order="C")  # a copy, laid out as numpy's
                 for r, s in zip(self.res, self.shapes_out, strict=True)]
 
@@ -72,8 +75,8 @@ class Buffered:
             for i, name in enumerate(self.names_in):
                 self._set(i, kwargs.get(name))
             return dict(zip(self.names_out, self.evaluate(), strict=True))
-        for i, a in enumerate(args):
-            self._set(i, a)
+        for i in range(len(self.args)):  # inputs left out: the defaults
+            self._set(i, args[i] if i < len(args) else None)
         return self.evaluate()
 
     def stats(self) -> dict[str, Any]:
