@@ -12,9 +12,10 @@ Three variants of the same run (default ``ch6-high-guard`` · ``guard``, seed 0,
 * ``new`` — the prefiltered line of sight and the arena-wide cell-pair store
   (:class:`mpctrack.games.board.ShadowPairs`).
 
-Prints CPU (``time.process_time``) and wall time of each, the ratios old/new, the store's
-pair counts, the machine's load average, and exits 1 if any metric (timing fields aside)
-differs between the variants. Nothing is hard-coded.
+After a 3 s warm-up run (imports and first calls), prints CPU (``time.process_time``) and
+wall time of each, the ratios old/new, the store's pair counts, the machine's load average,
+and exits 1 if any metric (timing fields aside) differs between the variants. Nothing is
+hard-coded.
 """
 
 from __future__ import annotations
@@ -66,6 +67,8 @@ def main() -> int:
     board_games.ShadowPairs.__init__ = recording_init
     print(f"{form.name} · {args.planner} · seed {args.seed} · {form.sim.duration:.0f} s "
           f"simulated; load average {os.getloadavg()[0]:.2f} (2 cores)")
+    simulate(form.with_duration(3.0), args.planner, seed=args.seed)  # imports, first calls
+    stores.clear()
     out = {}
     for name, los, pairs in (("old", old_los, False), ("los", new_los, False),
                              ("new", new_los, True)):
