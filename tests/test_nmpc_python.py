@@ -12,12 +12,16 @@ import dataclasses
 import casadi
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 from test_nmpc import _formulation, _obs, _planner
 
 from mpctrack.costs.thesis import uav_stage_cost
 from mpctrack.planners.mpc.buffered import Buffered
 from mpctrack.planners.mpc.core import FAR, assign_slots
 from mpctrack.planners.search import constant_bank_rollout
+from mpctrack.world.geometry import distances, nearest_distances
 
 
 @pytest.fixture(scope="module")
@@ -241,3 +245,17 @@ def test_buffered_failures_raise_and_left_out_inputs_take_defaults():
     assert fb(1.0, 5.0)[0].item() == -9.0
     assert fb(1.0)[0].item() == float(f(a=1.0)["r"]) == -5.0
     assert fb(a=1.0, b=5.0)["r"].item() == -9.0 and fb(a=1.0)["r"].item() == -5.0
+
+
+_coords = st.floats(-1e4, 1e4, allow_nan=False, width=64)
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays(float, st.tuples(st.integers(0, 6), st.just(2)), elements=_coords),
+       arrays(float, st.tuples(st.integers(1, 6), st.just(2)), elements=_coords))
+def test_distance_helpers_give_np_linalg_norms_numbers_bit_for_bit(a, b) -> None:
+    """Slot selection and Scene.near use these in place of np.linalg.norm: the same
+    floats, not merely close ones (the plans must not move)."""
+    assert np.array_equal(distances(a, b[0]), np.linalg.norm(a - b[0], axis=1))
+    assert np.array_equal(nearest_distances(a, b),
+                          np.linalg.norm(a[:, None] - b[None], axis=2).min(axis=1))

@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from mpctrack.world.geometry import nearest_distances
+
 if TYPE_CHECKING:
     from mpctrack.world.world import World
 
@@ -60,11 +62,7 @@ class Scene:
         t = np.asarray(target_xy, float).reshape(-1, 2)
         keep_nfz = np.linalg.norm(self.nfz_centers - p, axis=1) < r_cr + self.nfz_radii + reach
         if len(self.occ_radii):
-            # min |o − t| as √ of the least Δx² + Δy²: np.linalg.norm's numbers (√ is
-            # monotone), without its (n_occ, k, 2) temporaries
-            dx = self.occ_centers[:, 0, None] - t[None, :, 0]
-            dy = self.occ_centers[:, 1, None] - t[None, :, 1]
-            d_ot = np.sqrt((dx * dx + dy * dy).min(axis=1))
+            d_ot = nearest_distances(self.occ_centers, t)
             d_op = np.linalg.norm(self.occ_centers - p, axis=1)
             keep_occ = d_ot - (d_op + reach) / c1 < r_sh
         else:

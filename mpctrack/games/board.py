@@ -39,6 +39,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import shapely
 
+from mpctrack.world.geometry import rounding_tol
+
 if TYPE_CHECKING:
     from mpctrack.dynamics.camera import Camera
     from mpctrack.world.world import World
@@ -361,12 +363,11 @@ def _pair_shadow(world: World, observers: np.ndarray, targets: np.ndarray,
 
 
 def _razor_edge(world: World, box: tuple[float, float, float, float]) -> bool:
-    """An occluder left out of :func:`local_world` ``(box)`` within rounding distance of
-    the box (1e-6·(1 + X) m, X the largest coordinate): only such a one could, left out,
-    change a float line-of-sight boolean of a segment in the box."""
+    """An occluder left out of :func:`local_world` ``(box)`` within :func:`rounding_tol` of
+    the box: only such a one could change a line-of-sight boolean of a segment in it."""
     discs = [o for o in (world.cylinders, world.domes) if len(o)]
     x = max([*map(abs, box)] + [float((np.abs(o.centers).max(1) + o.radii).max()) for o in discs])
-    tol, (x0, y0, x1, y1) = 1e-6 * (1.0 + x), box
+    tol, (x0, y0, x1, y1) = rounding_tol(x), box
     for o in discs:
         c = o.centers
         gap = np.hypot(c[:, 0] - np.clip(c[:, 0], x0, x1), c[:, 1] - np.clip(c[:, 1], y0, y1))
@@ -384,11 +385,10 @@ class ShadowPairs:
     about it likewise), so boards that overlap share entries: a board one cell over from
     a known one costs one new row and column of (strategy, cell) pairs instead of m².
     An entry is the value :func:`strategy_shadow` computes for any board holding both
-    cells: the line of sight of a segment in the board's box does not depend on which of
-    the occluders outside the box are tested (:func:`local_world`), except for one within
-    rounding distance of the box, and a board with such an occluder (:func:`_razor_edge`)
-    is computed by :func:`strategy_shadow` itself and not stored (counted in ``bypassed``;
-    ``computed`` and ``reused`` count pairs)."""
+    cells: a segment's line of sight in the board's box does not depend on which occluders
+    outside the box are tested (:func:`local_world`), unless one lies within rounding
+    distance of it (:func:`_razor_edge`): such a board is computed by :func:`strategy_shadow`
+    and not stored (``bypassed``; ``computed`` and ``reused`` count pairs)."""
 
     def __init__(self, world: World, altitude: float, camera: Camera | None,
                  orbit_radius: float, samples: int, nx: int, ny: int) -> None:

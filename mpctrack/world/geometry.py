@@ -9,8 +9,11 @@ import numpy as np
 from mpctrack.dynamics.xp import NP, Namespace, wrap_angle
 
 __all__ = [
+    "distances",
     "min_convex_quadratic",
+    "nearest_distances",
     "point_segment_distance",
+    "rounding_tol",
     "shadow_centre",
     "wrap_angle",
 ]
@@ -29,6 +32,31 @@ def min_convex_quadratic(
         vertex = np.where(a > 0, -b / (2.0 * np.where(a > 0, a, 1.0)), np.where(b > 0, lo, hi))
     s = np.clip(vertex, lo, hi)
     return (a * s + b) * s + c
+
+
+def rounding_tol(x: float) -> float:
+    """The distance, m, beyond which float rounding cannot decide a line-of-sight test of
+    points with coordinates |·| ≤ ``x``: 1e-6·(1 + x), far above the ≲ 200·2⁻⁵³·x² rounding
+    of its quadratics (the prefilter of :meth:`~mpctrack.world.world.World.line_of_sight`,
+    the razor-edge test of :class:`~mpctrack.games.board.ShadowPairs`)."""
+    return 1e-6 * (1.0 + x)
+
+
+def distances(c: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """|c_i − p| for points ``c`` (n, 2) and one point ``p`` (2,): the numbers of
+    ``np.linalg.norm(c − p, axis=1)`` (the same products and sum) without its overhead,
+    for code that runs every decision."""
+    dx, dy = c[:, 0] - p[0], c[:, 1] - p[1]
+    return np.sqrt(dx * dx + dy * dy)
+
+
+def nearest_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """min_j |a_i − b_j| for ``a`` (n, 2), ``b`` (k ≥ 1, 2): the numbers of
+    ``np.linalg.norm(a[:, None] − b[None], axis=2).min(axis=1)`` (the same products and
+    sum; √ is monotone) without its (n, k, 2) temporaries."""
+    dx = a[:, 0, None] - b[None, :, 0]
+    dy = a[:, 1, None] - b[None, :, 1]
+    return np.sqrt((dx * dx + dy * dy).min(axis=1))
 
 
 def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ import networkx as nx
 import numpy as np
 import shapely
 
-from mpctrack.world.geometry import min_convex_quadratic, shadow_centre
+from mpctrack.world.geometry import min_convex_quadratic, rounding_tol, shadow_centre
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,7 +151,7 @@ class World:
         # Prefilter (conservative): only the (segment, disc) pairs whose horizontal
         # bounding boxes meet, the disc grown by tol, are evaluated. Any other pair has
         # |point − centre|² − R² ≥ tol² all along the segment, far above the rounding of
-        # the quadratic (≲ 200·2⁻⁵³·X² for coordinates |·| ≤ X; tol = 1e-6·(1 + X)), so
+        # the quadratic (≲ 200·2⁻⁵³·X² for coordinates |·| ≤ X; tol = rounding_tol(X)), so
         # its q is > 0 and it would not block: the booleans are those of the full test.
         # Each evaluated pair runs the same float operations as the full (n, m) test.
         lo = np.minimum(tgt, obs[:, :2])
@@ -161,7 +161,7 @@ class World:
                 continue
             cen, rad = occ.centers, occ.radii
             x = max(float(hi.max()), -float(lo.min()), float(np.abs(cen).max() + rad.max()))
-            reach = rad + 1e-6 * (1.0 + x)  # X bounds every |coordinate| (lo ≤ hi)
+            reach = rad + rounding_tol(x)  # X bounds every |coordinate| (lo ≤ hi)
             near = ((lo[:, None, 0] <= cen[None, :, 0] + reach)
                     & (hi[:, None, 0] >= cen[None, :, 0] - reach)
                     & (lo[:, None, 1] <= cen[None, :, 1] + reach)

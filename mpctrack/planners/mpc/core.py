@@ -75,6 +75,7 @@ from mpctrack.planners.search import (
 )
 from mpctrack.problem.config import ConfigValueError, option
 from mpctrack.targets.prediction import make_predictor
+from mpctrack.world.geometry import distances, nearest_distances
 
 if TYPE_CHECKING:
     from mpctrack.interfaces import Context
@@ -139,13 +140,6 @@ class MPCOptions(SearchOptions):
 
 
 # ------------------------------------------------------------------- shared problem
-def _dist(c: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """|c_i − p| for centres c (n, 2): the numbers of ``np.linalg.norm(c − p, axis=1)`` (the
-    same products and sum), without its overhead (slot selection runs every decision)."""
-    dx, dy = c[:, 0] - p[0], c[:, 1] - p[1]
-    return np.sqrt(dx * dx + dy * dy)
-
-
 class MPCProblem:
     """The chapter-5 OCP shared by NMPC and LTV-MPC (see the module docstring).
 
@@ -306,7 +300,7 @@ class MPCProblem:
         active = np.zeros(self.Kn, bool)
         dropped_n = dropped_o = 0
         if self.Kn:
-            clear = _dist(sc.nfz_centers, p) - sc.nfz_radii
+            clear = distances(sc.nfz_centers, p) - sc.nfz_radii
             want = np.flatnonzero(clear < self.reach + max(o.nfz_margin, self.r_cr))
             want = want[np.argsort(clear[want], kind="stable")]
             dropped_n = max(0, len(want) - self.Kn)
@@ -319,12 +313,8 @@ class MPCProblem:
         occ[0], occ[1] = park[0], park[1]
         if self.Ko:
             c1, r_sh = o.cost.c1, o.cost.r_sh
-            # min |o − t| as √ of the least Δx² + Δy²: np.linalg.norm's numbers (the same
-            # products and sum; √ is monotone), without its (n_occ, N, 2) temporaries
-            dx = sc.occ_centers[:, 0, None] - targets[None, :, 0]
-            dy = sc.occ_centers[:, 1, None] - targets[None, :, 1]
-            d_ot = np.sqrt((dx * dx + dy * dy).min(axis=1))
-            d_op = _dist(sc.occ_centers, p)
+            d_ot = nearest_distances(sc.occ_centers, targets)
+            d_op = distances(sc.occ_centers, p)
             slackness = d_ot - (d_op + self.reach) / c1  # < R_sh: may contribute
             want = np.flatnonzero(slackness < r_sh)
             want = want[np.argsort(slackness[want], kind="stable")]
