@@ -89,52 +89,39 @@ class Injector:
     # ---------------------------------------------------------------- patches
     def install(self, mp: pytest.MonkeyPatch) -> None:
         inj = self
-        f_call, f_stats = casadi.Function.__call__, casadi.Function.stats
 
-        def call(fn, *args, **kwargs):
-            if not fn.is_a("Nlpsol", True) or _symbolic(args, kwargs) or not inj.hit("casadi"):
-                inj.limited.discard(id(fn))
-                return f_call(fn, *args, **kwargs)
-            if inj.mode == "exception":
-                raise RuntimeError("injected CasADi failure")
-            out = f_call(fn, *args, **kwargs)
-            if inj.mode == "iteration-limit":
-                inj.limited.add(id(fn))
-                return out
-            return {k: casadi.DM(np.full(v.shape, np.nan)) for k, v in out.items()}
+        def nlp_patches(f_call, f_stats, numeric_nlp, nans):  # noqa: ANN001, ANN202
+            """``__call__`` and ``stats`` of a CasADi callable that fail its NLP solves."""
+            def call(fn, *args, **kwargs):
+                if not numeric_nlp(fn, args, kwargs) or not inj.hit("casadi"):
+                    inj.limited.discard(id(fn))
+                    return f_call(fn, *args, **kwargs)
+                if inj.mode == "exception":
+                    raise RuntimeError("injected CasADi failure")
+                out = f_call(fn, *args, **kwargs)
+                if inj.mode == "iteration-limit":
+                    inj.limited.add(id(fn))
+                    return out
+                return {k: nans(v) for k, v in out.items()}
 
-        def stats(fn, *args, **kwargs):
-            st = f_stats(fn, *args, **kwargs)
-            if id(fn) in inj.limited:
-                st = dict(st, success=False, return_status="Maximum_Iterations_Exceeded",
-                          unified_return_status="SOLVER_RET_LIMITED")
-            return st
+            def stats(fn, *args, **kwargs):
+                st = f_stats(fn, *args, **kwargs)
+                if id(fn) in inj.limited:
+                    st = dict(st, success=False, return_status="Maximum_Iterations_Exceeded",
+                              unified_return_status="SOLVER_RET_LIMITED")
+                return st
+            return call, stats
 
-        mp.setattr(casadi.Function, "__call__", call)
-        mp.setattr(casadi.Function, "stats", stats)
-        b_call, b_stats = Buffered.__call__, Buffered.stats
-
-        def buffered(fb, *args, **kwargs):  # the MPC planners call nlpsol through its buffer
-            if not fb.f.is_a("Nlpsol", True) or not inj.hit("casadi"):
-                inj.limited.discard(id(fb))
-                return b_call(fb, *args, **kwargs)
-            if inj.mode == "exception":
-                raise RuntimeError("injected CasADi failure")
-            out = b_call(fb, *args, **kwargs)
-            if inj.mode == "iteration-limit":
-                inj.limited.add(id(fb))
-                return out
-            return {k: np.full(np.shape(v), np.nan) for k, v in out.items()}
-
-        def buffered_stats(fb):
-            st = b_stats(fb)
-            if id(fb) in inj.limited:
-                st = dict(st, success=False, return_status="Maximum_Iterations_Exceeded",
-                          unified_return_status="SOLVER_RET_LIMITED")
-            return st
-
-        mp.setattr(Buffered, "__call__", buffered)
-        mp.setattr(Buffered, "stats", buffered_stats)
+        # plain Function calls, and the FunctionBuffer the MPC planners call nlpsol through
+        for cls, numeric_nlp, nans in (
+                (casadi.Function,
+                 lambda fn, a, kw: fn.is_a("Nlpsol", True) and not _symbolic(a, kw),
+                 lambda v: casadi.DM(np.full(v.shape, np.nan))),
+                (Buffered, lambda fb, a, kw: fb.f.is_a("Nlpsol", True),
+                 lambda v: np.full(np.shape(v), np.nan))):
+            call, stats = nlp_patches(cls.__call__, cls.stats, numeric_nlp, nans)
+            mp.setattr(cls, "__call__", call)
+            mp.setattr(cls, "stats", stats)
 
         o_solve = osqp.OSQP.solve
 
