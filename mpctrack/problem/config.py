@@ -52,6 +52,11 @@ class FormulationError(Exception):
         super().__init__(f"{file}: {field}: {reason}")
         self.file, self.field, self.reason = file, field, reason
 
+    def __reduce__(self) -> tuple[Any, tuple[str, str, str], dict[str, Any]]:
+        """Rebuilt from its fields (and any notes): it crosses process-pool and Dask
+        workers, where ``Exception``'s own pickling (one message argument) fails."""
+        return type(self), (self.file, self.field, self.reason), dict(self.__dict__)
+
 
 class ConfigValueError(ValueError):
     """Raised by a config dataclass's ``__post_init__`` or a factory: ``field`` is relative
@@ -60,6 +65,10 @@ class ConfigValueError(ValueError):
     def __init__(self, field: str, reason: str, absolute: bool = False) -> None:
         super().__init__(f"{field}: {reason}")
         self.field, self.reason, self.absolute = field, reason, absolute
+
+    def __reduce__(self) -> tuple[Any, tuple[str, str, bool], dict[str, Any]]:
+        """Rebuilt from its fields, like :class:`FormulationError`."""
+        return type(self), (self.field, self.reason, self.absolute), dict(self.__dict__)
 
 
 def error_field(prefix: str, err: ConfigValueError) -> str:
