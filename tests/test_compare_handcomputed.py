@@ -1,0 +1,201 @@
+"""A two-instance, two-solver ``mpctrack compare`` computed by hand (issue 27): the
+reference each instance gets and from where, every gap, the within-1 % shares, the shifted
+geometric mean, the failure, NFZ and time columns, the profiles' data, the per-set line of
+the report, through compare_report's public functions on hand-built result lines.
+
+Set ``S`` (cost "thesis"), solvers P and Q, cold:
+
+* instance 0: enumeration (b = 5) 4.0, A* (b = 7) 3.0, multistart NLP 3.5 → J_ref = 3.0 from
+  ``astar(b=7)`` (certified, proven); P 3.03: gap 0.03/4 = 0.0075 (within 1 %); Q 3.2: gap
+  0.2/4 = 0.05;
+* instance 1: enumeration (b = 5) 2.0, no A*, multistart 1.5 → certified 1.5; Q 1.2 beats
+  it, so J_ref = 1.2 from Q (not proven); Q's gap 0, P failed (gap ∞).
+
+A second set ``T`` (cost "nonflat") with one instance whose reference is 0 shows that
+references never leak across sets.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mpctrack.experiments.compare_report import gaps, profiles, render, summary
+
+
+def _lines() -> list[dict]:
+    ref_s = {"set_key": "kS", "set": "S", "cost_variant": "thesis", "mode": "ref",
+             "planner": "reference",
+             "rows": [{"instance": 0, "enum": 4.0, "enum_b": 5, "astar": 3.0, "astar_b": 7,
+                       "multistart": 3.5},
+                      {"instance": 1, "enum": 2.0, "enum_b": 5, "astar": None, "astar_b": None,
+                       "multistart": 1.5}]}
+
+    def solver(p, rows, key="kS", s="S", cv="thesis", mode="cold"):
+        return {"set_key": key, "set": s, "cost_variant": cv, "mode": mode, "planner": p,
+                "rows": rows}
+    p = solver("P", [{"instance": 0, "cost": 3.03, "time_ms": 2.0, "nfz_violation_m": 0.3},
+                     {"instance": 1, "cost": None, "time_ms": 4.0, "failure": True}])
+    q = solver("Q", [{"instance": 0, "cost": 3.2, "time_ms": 1.0},
+                     {"instance": 1, "cost": 1.2, "time_ms": 1.0}])
+    ref_t = {"set_key": "kT", "set": "T", "cost_variant": "nonflat", "mode": "ref",
+             "planner": "reference",
+             "rows": [{"instance": 0, "enum": 0.0, "enum_b": 4, "multistart": None}]}
+    pt = solver("P", [{"instance": 0, "cost": 0.5, "time_ms": 3.0}], "kT", "T", "nonflat")
+    qt = solver("Q", [{"instance": 0, "cost": 0.0, "time_ms": 5.0}], "kT", "T", "nonflat")
+    return [ref_s, p, q, ref_t, pt, qt]
+
+
+@pytest.fixture
+def df() -> pd.DataFrame:
+    return pd.DataFrame(gaps(_lines()))
+
+
+def _row(df: pd.DataFrame, s: str, planner: str, i: int) -> dict:
+    sel = df[(df["set"] == s) & (df["planner"] == planner) & (df["instance"] == i)]
+    assert len(sel) == 1
+    return sel.iloc[0].to_dict()
+
+
+def test_references_and_gaps_by_hand(df: pd.DataFrame) -> None:
+    assert len(df) == 6
+    p0, q0 = _row(df, "S", "P", 0), _row(df, "S", "Q", 0)
+    for r in (p0, q0):
+        assert (r["ref"], r["ref_source"], r["ref_certified"]) == (3.0, "astar(b=7)", 3.0)
+        assert r["ref_proven"] is True and r["ref_proven_b"] == 7 and r["zero_ref"] is False
+    assert p0["gap"] == pytest.approx(0.03 / 4.0, rel=1e-12)
+    assert q0["gap"] == pytest.approx(0.2 / 4.0, rel=1e-12)
+    assert p0["nfz_violation_m"] == 0.3 and p0["failure"] is False
+    p1, q1 = _row(df, "S", "P", 1), _row(df, "S", "Q", 1)
+    for r in (p1, q1):
+        assert (r["ref"], r["ref_source"], r["ref_certified"]) == (1.2, "Q", 1.5)
+        assert r["ref_proven"] is False and r["ref_proven_b"] == 5  # no A*: the enumeration's b
+    assert q1["gap"] == 0.0
+    assert p1["gap"] == math.inf and p1["failure"] is True and pd.isna(p1["cost"])
+    # set T: its own reference (enumeration 0), not S's
+    pt, qt = _row(df, "T", "P", 0), _row(df, "T", "Q", 0)
+    assert (pt["ref"], pt["ref_source"], pt["zero_ref"]) == (0.0, "enum(b=4)", True)
+    assert pt["gap"] == pytest.approx(0.5) and qt["gap"] == 0.0
+    assert pt["cost_variant"] == "nonflat"
+
+
+def test_the_gap_shift_and_a_tie_with_the_certified_reference() -> None:
+    lines = _lines()
+    lines[2]["rows"][0]["cost"] = 3.0  # Q ties A* on instance 0: the certified source stays
+    d = pd.DataFrame(gaps(lines, shift=2.0))
+    q0, p0 = _row(d, "S", "Q", 0), _row(d, "S", "P", 0)
+    assert q0["ref_source"] == "astar(b=7)" and q0["gap"] == 0.0
+    assert p0["gap"] == pytest.approx(0.03 / 5.0, rel=1e-12)  # (3.03 − 3)/(3 + 2)
+    # a solver a hair below the reference (within 1e-12) does not replace it either
+    lines[2]["rows"][0]["cost"] = 3.0 - 1e-13
+    assert _row(pd.DataFrame(gaps(lines)), "S", "Q", 0)["ref_source"] == "astar(b=7)"
+    lines[2]["rows"][0]["cost"] = 2.9  # below: Q sets it
+    q0 = _row(pd.DataFrame(gaps(lines)), "S", "Q", 0)
+    assert (q0["ref"], q0["ref_source"], q0["ref_certified"]) == (2.9, "Q", 3.0)
+    # a warm run is labelled apart
+    lines.append({**lines[1], "mode": "warm",
+                  "rows": [{"instance": 0, "cost": 2.5, "time_ms": 1.0}]})
+    d = pd.DataFrame(gaps(lines))
+    assert set(d[(d["set"] == "S") & (d["instance"] == 0)]["ref_source"]) == {"P (warm)"}
+
+
+def test_summary_by_hand(df: pd.DataFrame) -> None:
+    s = summary(df).set_index(["set", "solver"])
+    assert list(s.index) == [("S", "P"), ("S", "Q"), ("T", "P"), ("T", "Q")]
+    p, q = s.loc[("S", "P")], s.loc[("S", "Q")]
+    assert p["n"] == 2 and q["n"] == 2
+    # within 1 %: gap ≤ 0.01 (P's mean over its finite gaps: test_gap_mean_skips_failures)
+    assert q["gap_mean"] == pytest.approx(0.025)
+    assert p["within_1pct"] == 0.5 and q["within_1pct"] == 0.5
+    # shifted geometric mean, shift 0.01, a failure counted as a gap of 1e6
+    assert p["gap_sgm"] == pytest.approx(math.sqrt((0.0075 + 0.01) * (1e6 + 0.01)) - 0.01)
+    assert q["gap_sgm"] == pytest.approx(math.sqrt((0.05 + 0.01) * (0.0 + 0.01)) - 0.01)
+    assert (p["failures"], q["failures"]) == (0.5, 0.0)
+    assert (p["nfz_violations"], q["nfz_violations"]) == (0.5, 0.0)
+    assert (p["time_med_ms"], q["time_med_ms"]) == (3.0, 1.0)
+    assert p["time_p95_ms"] == pytest.approx(2.0 + 0.95 * 2.0) and q["time_p95_ms"] == 1.0
+    assert p["within_per_ms"] == pytest.approx(1 / 6) and q["within_per_ms"] == 0.5
+    t = s.loc[("T", "P")]
+    assert t["cost_variant"] == "nonflat" and t["gap_sgm"] == pytest.approx(0.5)
+    assert t["within_1pct"] == 0.0 and math.isnan(
+        summary(df[df["failure"] & (df["set"] == "S")])["gap_mean"].iloc[0])
+
+
+@pytest.mark.xfail(strict=True, reason="compare_report.summary: np.mean(np.where(fin, gap, "
+                   "nan)) is NaN as soon as one solve failed; the mean over the finite gaps "
+                   "(the `if fin.any()` guard's intent) needs np.nanmean")
+def test_gap_mean_skips_failures(df: pd.DataFrame) -> None:
+    p = summary(df).set_index(["set", "solver"]).loc[("S", "P")]
+    assert p["gap_mean"] == pytest.approx(0.0075)
+
+
+def test_a_zero_sgm_stays_zero() -> None:
+    d = pd.DataFrame(gaps(_lines()))
+    q = summary(d[d["planner"] == "Q"]).set_index("set").loc["T"]
+    assert q["gap_sgm"] == pytest.approx(0.0, abs=1e-15)
+    assert q["gap_mean"] == 0.0 and q["within_1pct"] == 1.0
+
+
+@pytest.mark.xfail(strict=True, reason="compare_report.summary: exp(mean(log(0 + 0.01))) − "
+                   "0.01 is 3.5e-18, not 0, so the report prints 'gap sgm 3.47e-18' for a "
+                   "solver on the reference everywhere; round the sgm (e.g. to 1e-12)")
+def test_a_zero_sgm_prints_zero(tmp_path) -> None:
+    text = render(pd.DataFrame(gaps(_lines())), tmp_path, figures=False)
+    assert "| T | Q | 1 | 0 | 0 | 100 % |" in text
+
+
+def test_profiles_data_by_hand(df: pd.DataFrame) -> None:
+    tau_t = np.array([0.5, 1.0, 1.5, 10.0])
+    tau_g = np.array([1.0, 1.005, 1.01, 1.06, 1.6])
+    prof = profiles(df, tau_t, tau_g)
+    assert set(prof) == {"thesis", "nonflat"}
+    tt, rho_t = prof["thesis"]["time"]
+    assert tt is tau_t
+    # instance 0: only P within 1 % (ratio 1, Q ∞); instance 1: P failed, Q within (ratio 1)
+    np.testing.assert_array_equal(rho_t["P"], [0.0, 0.5, 0.5, 0.5])
+    np.testing.assert_array_equal(rho_t["Q"], [0.0, 0.5, 0.5, 0.5])
+    # shifted cost ratio 1 + gap: P (1.0075, ∞), Q (1.05, 1.0)
+    _, rho_g = prof["thesis"]["gap"]
+    np.testing.assert_array_equal(rho_g["P"], [0.0, 0.0, 0.5, 0.5, 0.5])
+    np.testing.assert_array_equal(rho_g["Q"], [0.5, 0.5, 0.5, 1.0, 1.0])
+    # set T: Q within (0 gap), P not (0.5): Q's time ratio 1, P's ∞
+    _, rho_t = prof["nonflat"]["time"]
+    np.testing.assert_array_equal(rho_t["Q"], [0.0, 1.0, 1.0, 1.0])
+    np.testing.assert_array_equal(rho_t["P"], [0.0, 0.0, 0.0, 0.0])
+    _, rho_g = prof["nonflat"]["gap"]
+    np.testing.assert_array_equal(rho_g["P"], [0.0, 0.0, 0.0, 0.0, 1.0])
+
+
+def test_time_ratio_is_against_the_fastest_solver_within_one_percent() -> None:
+    lines = _lines()
+    lines[2]["rows"][0]["cost"] = 3.0  # Q now within 1 % on instance 0 too, 1 ms vs P's 2
+    prof = profiles(pd.DataFrame(gaps(lines)), np.array([1.0, 1.9, 2.0, 2.1]),
+                    np.array([1.0]))
+    _, rho_t = prof["thesis"]["time"]
+    np.testing.assert_array_equal(rho_t["P"], [0.0, 0.0, 0.5, 0.5])  # 2 ms / 1 ms
+    np.testing.assert_array_equal(rho_t["Q"], [1.0, 1.0, 1.0, 1.0])
+
+
+def test_default_profile_grids() -> None:
+    prof = profiles(pd.DataFrame(gaps(_lines())))
+    tt, _ = prof["thesis"]["time"]
+    tg, _ = prof["thesis"]["gap"]
+    np.testing.assert_allclose(tt, np.logspace(0, 3, 121))
+    np.testing.assert_allclose(tg, np.logspace(0, 1, 121))
+
+
+def test_the_report_set_line_by_hand(df: pd.DataFrame, tmp_path) -> None:
+    text = render(df, tmp_path, figures=False)
+    assert ("**S** — 2 instances; J_ref = 0 on 0.0 %; reference set by astar(b=7) 1, Q 1; "
+            "proven optimal for its discretisation on 50 % (finest proven b: 7); certified "
+            "reference beaten by a solver on 1.") in text
+    assert ("**T** — 1 instances; J_ref = 0 on 100.0 %; reference set by enum(b=4) 1; proven "
+            "optimal for its discretisation on 100 % (finest proven b: 4); certified reference "
+            "beaten by a solver on 0.") in text
+    # P's gap mean: see test_gap_mean_skips_failures; its sgm √(0.0175·(1e6 + 0.01)) − 0.01
+    assert "| 132 | 50 % | 50 % | 50 % | 3 | 3.9 | 0.167 |" in text
+    assert "| S | Q | 2 | 0.025 | 0.0145 | 50 % | 0 % | 0 % | 1 | 1 | 0.5 |" in text
+    assert "## cost: thesis" in text and "## cost: nonflat" in text
