@@ -46,8 +46,9 @@ import numpy as np
 
 from mpctrack.costs.thesis import depth_weights, uav_stage_cost
 from mpctrack.experiments.instances import InstanceSet, find_sets, load_set
+from mpctrack.experiments.references import _enumerate, reference, zero_cost_share  # noqa: F401
 from mpctrack.interfaces import Context
-from mpctrack.planners.search import SearchOptions, astar_search, bank_values, reach_heuristic
+from mpctrack.planners.search import SearchOptions
 from mpctrack.problem import registry
 from mpctrack.problem.config import FormulationError, option, to_plain
 
@@ -226,108 +227,6 @@ def run_solver(iset: InstanceSet, label: str, mode: str, opts: CompareOptions
         out.append({"instance": i, "sequence": int(a["sequence"][i]), "step": int(a["step"][i]),
                     **rec, "time_ms": statistics.median(times)})
     return out
-
-
-# ------------------------------------------------------------------- references
-def _enumerate(iset: InstanceSet, ev: Evaluator, i: int, b: int) -> tuple[float, np.ndarray]:
-    """Least J_p over all b^N bank sequences, expanded level by level: (J, banks)."""
-    from mpctrack.sim.build import aircraft_of
-
-    ac = aircraft_of(iset.formulation)[0]
-    banks = bank_values(ac.bank_max, b)
-    n, stage = iset.horizon, ev.stage(i)
-    states = iset.arrays["state"][i][None].copy()
-    g = np.zeros(1)
-    for d in range(n):
-        states = ac.step_array(np.repeat(states, b, axis=0), np.tile(banks, len(g)),
-                               iset.step_s)
-        g = np.repeat(g, b) + ev.weights[d] * stage(states, d)
-    k = int(np.argmin(g))
-    seq = [(k // b ** (n - 1 - d)) % b for d in range(n)]
-    return float(g[k]), banks[np.asarray(seq)]
-
-
-def zero_cost_share(set_dir: str | Path, enum_budget: int = 60000) -> float:
-    """Share of a set's instances whose enumerated optimum (largest b with b^N ≤
-    ``enum_budget``) has J_p = 0; written into the set's manifest as ``zero_cost_share``."""
-    iset = load_set(set_dir)
-    ev = Evaluator(iset)
-    b = max(b for b in range(1, 64) if b ** iset.horizon <= enum_budget or b == 1)
-    share = float(np.mean([_enumerate(iset, ev, i, b)[0] <= 1e-9 for i in range(iset.n)]))
-    man = dict(iset.manifest, zero_cost_share=share)
-    (Path(set_dir) / "manifest.json").write_text(json.dumps(man, indent=1, sort_keys=True)
-                                                 + "\n")
-    return share
-
-
-def reference(iset: InstanceSet, opts: CompareOptions) -> list[dict[str, Any]]:
-    """The certified references of every instance of ``iset`` (module docstring)."""
-    from mpctrack.planners.mpc.nmpc import NMPC, NMPCOptions
-    from mpctrack.sim.build import aircraft_of
-
-    ev = Evaluator(iset)
-    ac = aircraft_of(iset.formulation)[0]
-    n, dT = iset.horizon, iset.step_s
-    b_enum = max(b for b in range(1, 64) if b ** n <= opts.enum_budget or b == 1)
-    nlp = None
-    if opts.multistart:
-        nlp = NMPC(_context(iset), NMPCOptions(horizon=n, step_s=dT, cost=iset.cost,
-                                               warm_start=False, greedy_init=False,
-                                               max_iter=300))
-        nlp.predictor = FrozenPredictor()
-    out = []
-    for i in range(iset.n):
-        rec: dict[str, Any] = {"instance": i}
-        t0 = time.perf_counter()
-        j_enum, u_enum = _enumerate(iset, ev, i, b_enum)
-        rec.update(enum_b=b_enum, enum=j_enum, enum_ms=(time.perf_counter() - t0) * 1e3)
-        state, targets = iset.arrays["state"][i], iset.arrays["targets"][i]
-        h = reach_heuristic(iset.cost, ev.near(i), targets, ev.weights, ac.speed * dT)
-        rec.update(astar_b=None, astar=None)
-        t0 = time.perf_counter()
-        stage = ev.stage(i)
-        for b in range(b_enum + 1, opts.astar_b_max + 1):
-            _, _, j, _, status = astar_search(ac, state, bank_values(ac.bank_max, b), n, dT,
-                                              stage, ev.weights, h,
-                                              opts.astar_expansions, batch=16)
-            if status != "optimal":
-                break
-            rec.update(astar_b=b, astar=float(j))
-        rec["astar_ms"] = (time.perf_counter() - t0) * 1e3
-        rec["multistart"] = None
-        if nlp is not None:
-            rec["multistart"] = _multistart(nlp, iset, ev, i, u_enum, opts.multistart)
-        out.append(rec)
-    return out
-
-
-def _multistart(nlp: Any, iset: InstanceSet, ev: Evaluator, i: int, u_best: np.ndarray,
-                starts: int) -> float | None:
-    """Best exact J_p of IPOPT from ``starts`` guesses (NFZ-feasible results only)."""
-    rng = np.random.default_rng(i)
-    bmax = nlp.ac.bank_max
-    guesses = [u_best] + [np.full(iset.horizon, v) for v in np.linspace(-bmax, bmax, 5)]
-    guesses += [rng.uniform(-bmax, bmax, iset.horizon) for _ in range(max(0, starts - 6))]
-    nlp.predictor.targets = iset.arrays["targets"][i]
-    obs = iset.observation(i)
-    best = None
-    for u0 in guesses[:starts]:
-        nlp.stored = None
-        step = nlp.prepare(obs)
-        step.guess_u, step.guess_x = nlp.rollout(step.state, u0)
-        step.duals, step.init = None, "multistart"
-        try:
-            ok, u, _, _ = nlp.solve(step)
-        except Exception:  # noqa: BLE001 - a failed start is just not counted
-            continue
-        if not ok or not np.all(np.isfinite(u)):
-            continue
-        _, xs = nlp.rollout(step.state, u)
-        if ev.violation(xs[1:, :2]) > 0:
-            continue
-        j = ev.cost_of(i, xs[1:, :2], xs[1:, 2])
-        best = j if best is None else min(best, j)
-    return best
 
 
 # --------------------------------------------------------------------- running

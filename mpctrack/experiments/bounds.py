@@ -1,0 +1,267 @@
+"""A proven lower bound on the continuous optimum of an instance's J_p (issue 24, item 2).
+
+A best-first branch-and-bound over the continuous bank sequences, proven as follows.
+
+Relaxation. A bank φ ∈ [−φmax, φmax] held for δT is a turn rate ω = −(g/v)·tan φ
+(eq. 2.3), monotone in φ, so a box of banks is a box of turn rates. (A bank-rate limit only
+shrinks the feasible set: the box [−ωmax, ωmax]^N, narrowed at step k to what k rate-limited
+steps from the current bank reach, contains it; a lower bound over a superset is a lower
+bound.) The NFZ is a soft term of J_p (eq. 5.1) here, as in every solver's objective.
+
+Enclosure of the position after k steps, for every ω in a box Π[ω_j^lo, ω_j^hi]:
+p_k = p_0 + k·δT·w + Σ_{j<k} ℓ_j·(cos θ_j, sin θ_j) (the exact arc of
+:func:`mpctrack.dynamics.models.arc_step`; w the model's wind), with the chord
+ℓ_j = v·δT·sinc(ω_j δT/2) and its direction θ_j = ψ_0 + δT·Σ_{i<j} ω_i + ω_j δT/2. Both are
+monotone in each ω_i (sinc is even and decreasing on [0, π]; we require ωmax·δT/2 < π), so
+their intervals are exact. Then
+
+1. *sector bound*: for any unit vector u at angle a, u·(p_k − q) lies in the sum over j of
+   the exact ranges of ℓ·cos(θ − a) over ℓ ∈ [ℓ_j], θ ∈ [θ_j], plus u·(p_0 + kδT·w − q);
+   likewise the lateral component with sin. With u from the anchor q to the box centre's
+   p_k, |p_k − q| ≥ √(ρ_min² + λ_min²) and ≤ √(ρ_max² + λ_max²) (ρ, λ the two components;
+   ρ_min² = 0 when the range holds 0);
+2. *Lipschitz bound*: two turn-rate sequences give headings ψ(s), ψ'(s) that differ by at
+   most δT·Σ_{i<j}|Δω_i| + |Δω_j|(s − jδT) during step j; since |e^{iα} − e^{iβ}| ≤ |α − β|,
+   |p_k − p'_k| ≤ v∫_0^{kδT}|ψ − ψ'| ds = v·δT²·Σ_{j<k}|Δω_j|(k − j − ½). With p' the box
+   centre's path and |Δω_j| ≤ half the box width this is a disc R_k around it.
+
+Both hold, so the distance to q lies in the intersection of the two intervals.
+
+Stage bound. Every term of J_i^d is a monotone function of a distance to an anchor:
+J_e = max(κ, λ) (eq. 5.2) with κ increasing and λ decreasing in the target distance d, so
+min J_e ≥ max(κ(d_min), λ(d_max)); the tracking term |d − d*| ≥ max(d_min − d*, d* − d_max,
+0); J_o (eq. 5.1) decreases with each NFZ distance; the shadow distance of eq. (5.3–5.5) is
+|t − s_i| = |p − q_i|/c1 with q_i = (c1 + 1)·o_i − c1·t (the shadow centre is affine in p),
+so J_sh^d ≥ Σ max(R_sh − d_max,i/c1, 0)²; J_f ≥ 0 (eq. 5.6). The costs module floors every
+distance as √(d² + 10⁻¹²), a monotone map, applied to the bounds too. Each bound is
+widened by 10⁻⁹ m + 10⁻¹² relative against rounding. A sum of per-stage minima never
+exceeds the minimum of the sum, so LB(box) = Σ_k w_k·LB_k(box) ≤ min over the box of J_p.
+
+Search. Boxes are split in two at the turn rate j of largest (half-width × Lipschitz
+sensitivity Σ_{k>j} w_k(k − j − ½)); the box of least LB is refined first; a box whose LB is
+not below the incumbent U (the least J_p known) cannot hold a better plan. The optimum is
+therefore ≥ min(U, least LB of the open boxes), the reported ``lower_bound``, whatever the
+budget. It stops when that is within ``bound_tol``·max(U, shift) of U, or after
+``bound_boxes`` box evaluations.
+
+"""
+
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mpctrack.costs.thesis import DIST_FLOOR
+from mpctrack.dynamics.models import arc_step, turn_rate
+
+BOUND_BOXES = 4000  # default budget of box evaluations per instance
+BOUND_TOL = 0.005  # default stopping tolerance of the branch-and-bound (half of 1 %)
+SAFE_ABS, SAFE_REL = 1e-9, 1e-12  # widening of every distance bound against rounding
+
+
+@dataclass(frozen=True)
+class Bounded:
+    """What :func:`lower_bound` proved: ``lb`` ≤ the continuous optimum ≤ ``ub``."""
+
+    lb: float
+    ub: float
+    banks: np.ndarray | None  # the bank sequence of ``ub`` if the search improved it
+    boxes: int
+    status: str  # "tol" (bounds met within the tolerance) | "budget"
+
+
+class BoundProblem:
+    """One instance posed for :func:`lower_bound` (the anchors of every distance term)."""
+
+    def __init__(self, ev: Any, i: int) -> None:
+        iset, ac, c = ev.iset, ev.ac, ev.cost
+        self.ev, self.i = ev, i
+        self.n, self.dt, self.v = iset.horizon, iset.step_s, ac.speed
+        self.state = np.asarray(iset.arrays["state"][i], float)
+        self.w = ev.weights
+        self.drift = (np.zeros(2) if ac.wind is None
+                      else np.asarray(ac.wind, float).reshape(2) * self.dt)
+        om = ac.omega_max
+        if om * self.dt / 2 >= np.pi:
+            raise ValueError("ωmax·δT/2 ≥ π: chord length not monotone (no bound)")
+        lo, hi = np.full(self.n, -om), np.full(self.n, om)
+        if ac.bank_rate_max is not None:  # banks reachable in k rate-limited steps
+            k = np.arange(1, self.n + 1)
+            b_lo = np.maximum(-ac.bank_max, self.state[3] - ac.bank_rate_max * self.dt * k)
+            b_hi = np.minimum(ac.bank_max, self.state[3] + ac.bank_rate_max * self.dt * k)
+            lo, hi = turn_rate(b_hi, ac.speed, ac.g), turn_rate(b_lo, ac.speed, ac.g)
+        self.root = (lo, hi)
+        self.exact_centres = ac.bank_rate_max is None
+        scene = ev.near(i)
+        tg = np.asarray(iset.arrays["targets"][i], float)
+        self.c = c
+        self.r_cr = ev.scene.nfz_margin if c.r_cr is None else c.r_cr
+        occ = scene.occ_centers if c.w_sh > 0 else np.zeros((0, 2))
+        nfz = scene.nfz_centers if c.w_o > 0 else np.zeros((0, 2))
+        self.nfz_r = scene.nfz_radii if c.w_o > 0 else np.zeros(0)
+        self.n_nfz, self.n_occ = len(nfz), len(occ)
+        # anchors (N, M, 2): target, NFZ centres, shadow anchors (c1 + 1)·o − c1·t
+        parts = [tg[:, None, :], np.broadcast_to(nfz[None], (self.n, len(nfz), 2)),
+                 (c.c1 + 1.0) * occ[None] - c.c1 * tg[:, None, :]]
+        self.anchors = np.concatenate(parts, axis=1)
+        j = np.arange(self.n)
+        kk = j[:, None] + 1  # steps flown at stage k
+        self.lip = np.where(j[None] < kk, kk - j[None] - 0.5, 0.0)  # (K, J)
+        self.sens = (self.w[:, None] * self.lip).sum(axis=0)  # (J,) branching weights
+
+    def _centres(self, om: np.ndarray) -> np.ndarray:
+        """Positions (B, N, 2) of the arcs at turn rates ``om`` (B, N)."""
+        x = np.full(len(om), self.state[0])
+        y = np.full(len(om), self.state[1])
+        psi = np.full(len(om), self.state[2])
+        out = np.empty((*om.shape, 2))
+        for k in range(self.n):
+            x, y, psi = arc_step(x, y, psi, om[:, k], self.v, self.dt)
+            x, y = x + self.drift[0], y + self.drift[1]
+            out[:, k, 0], out[:, k, 1] = x, y
+        return out
+
+    def bound(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """LB of J_p over each box [lo, hi] (B, N) of turn rates, and its centre path."""
+        v, dt, n = self.v, self.dt, self.n
+        oc, r = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        cen = self._centres(oc)  # (B, K, 2)
+        a = self.anchors[None]  # (1, K, M, 2)
+        # --- Lipschitz disc around the centre path
+        rad = v * dt * dt * (r @ self.lip.T)  # (B, K)
+        diff = cen[:, :, None, :] - a  # (B, K, M, 2)
+        dc = np.sqrt(np.sum(diff * diff, axis=-1))
+        dmin = np.maximum(dc - rad[..., None], 0.0)
+        dmax = dc + rad[..., None]
+        # --- sector bound: exact chord intervals projected on u (anchor → centre)
+        cum_lo = np.concatenate([np.zeros((len(lo), 1)), np.cumsum(lo, axis=1)[:, :-1]], 1)
+        cum_hi = np.concatenate([np.zeros((len(hi), 1)), np.cumsum(hi, axis=1)[:, :-1]], 1)
+        th_lo = self.state[2] + dt * cum_lo + 0.5 * dt * lo  # (B, J)
+        th_hi = self.state[2] + dt * cum_hi + 0.5 * dt * hi
+        amin = np.where((lo <= 0) & (hi >= 0), 0.0, np.minimum(np.abs(lo), np.abs(hi)))
+        amax = np.maximum(np.abs(lo), np.abs(hi))
+        l_lo, l_hi = v * dt * _sinc(0.5 * dt * amax), v * dt * _sinc(0.5 * dt * amin)
+        ang = np.arctan2(diff[..., 1], diff[..., 0])  # (B, K, M)
+        rel_lo = th_lo[:, None, :, None] - ang[:, :, None, :]  # (B, K, J, M)
+        rel_hi = th_hi[:, None, :, None] - ang[:, :, None, :]
+        mask = (self.lip > 0)[None, :, :, None]
+        llo, lhi = l_lo[:, None, :, None], l_hi[:, None, :, None]
+        base = self.state[:2] + (np.arange(1, n + 1)[:, None] * self.drift)[:, None, :] - a
+        ua = np.stack([np.cos(ang), np.sin(ang)], -1)  # (B, K, M, 2)
+        rho0 = np.sum(base * ua, -1)
+        lam0 = np.sum(base * np.stack([-ua[..., 1], ua[..., 0]], -1), -1)
+        c_lo, c_hi = _cos_range(rel_lo, rel_hi)
+        s_lo, s_hi = _cos_range(rel_lo - 0.5 * np.pi, rel_hi - 0.5 * np.pi)
+        rho_lo = rho0 + np.sum(np.where(mask, _prod_lo(llo, lhi, c_lo), 0.0), 2)
+        rho_hi = rho0 + np.sum(np.where(mask, _prod_hi(llo, lhi, c_hi), 0.0), 2)
+        lam_lo = lam0 + np.sum(np.where(mask, _prod_lo(llo, lhi, s_lo), 0.0), 2)
+        lam_hi = lam0 + np.sum(np.where(mask, _prod_hi(llo, lhi, s_hi), 0.0), 2)
+        dmin = np.maximum(dmin, np.sqrt(_sq_min(rho_lo, rho_hi) + _sq_min(lam_lo, lam_hi)))
+        dmax = np.minimum(dmax, np.sqrt(np.maximum(rho_lo ** 2, rho_hi ** 2)
+                                        + np.maximum(lam_lo ** 2, lam_hi ** 2)))
+        dmin = np.maximum(dmin * (1 - SAFE_REL) - SAFE_ABS, 0.0)
+        dmax = dmax * (1 + SAFE_REL) + SAFE_ABS
+        return self._stage_lb(dmin, dmax) @ self.w, oc
+
+    def _stage_lb(self, dmin: np.ndarray, dmax: np.ndarray) -> np.ndarray:
+        """Per-stage lower bounds (B, K) from distance intervals to the anchors."""
+        c, f2 = self.c, DIST_FLOOR * DIST_FLOOR
+        dl, dh = np.sqrt(dmin[..., 0] ** 2 + f2), np.sqrt(dmax[..., 0] ** 2 + f2)
+        lb = c.w_e * np.maximum(np.maximum(dl - c.r_max + c.eps, 0.0),
+                                np.maximum(c.r_min - dh, 0.0))
+        if c.w_track > 0:
+            ds = c.track_distance
+            lb = lb + c.w_track * np.maximum(np.maximum(dl - ds, ds - dh), 0.0)
+        if self.n_nfz:
+            dn = np.sqrt(dmax[..., 1:1 + self.n_nfz] ** 2 + f2)
+            pen = np.maximum(self.r_cr + self.nfz_r - dn, 0.0)
+            lb = lb + c.w_o * np.sum(pen * pen, -1)
+        if self.n_occ:
+            dsh = np.sqrt((dmax[..., 1 + self.n_nfz:] / c.c1) ** 2 + f2)
+            pen = np.maximum(c.r_sh - dsh, 0.0)
+            lb = lb + c.w_sh * np.sum(pen * pen, -1)
+        return lb  # J_f ≥ 0 and the user terms (none in instance sets) ≥ 0
+
+    def banks_of(self, om: np.ndarray) -> np.ndarray:
+        """Banks of turn rates ω: φ = atan(−ω·v/g) (eq. 2.3 inverted)."""
+        return np.arctan(-om * self.v / self.ev.ac.g)
+
+
+def _sinc(u: np.ndarray) -> np.ndarray:
+    return np.sinc(u / np.pi)
+
+
+def _cos_range(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact [min, max] of cos over [lo, hi] (elementwise)."""
+    two = 2 * np.pi
+    cl, ch = np.cos(lo), np.cos(hi)
+    top = np.floor(hi / two) >= np.ceil(lo / two)
+    bot = np.floor((hi - np.pi) / two) >= np.ceil((lo - np.pi) / two)
+    return (np.where(bot, -1.0, np.minimum(cl, ch)), np.where(top, 1.0, np.maximum(cl, ch)))
+
+
+def _prod_lo(l_lo: np.ndarray, l_hi: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """min of ℓ·c over ℓ ∈ [l_lo, l_hi] (> 0), c its least value."""
+    return np.where(c < 0, l_hi * c, l_lo * c)
+
+
+def _prod_hi(l_lo: np.ndarray, l_hi: np.ndarray, c: np.ndarray) -> np.ndarray:
+    return np.where(c > 0, l_hi * c, l_lo * c)
+
+
+def _sq_min(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """min of x² over [lo, hi]."""
+    return np.where((lo <= 0) & (hi >= 0), 0.0, np.minimum(lo * lo, hi * hi))
+
+
+def lower_bound(bp: BoundProblem, ub: float, shift: float = 1.0, tol: float = BOUND_TOL,
+                max_boxes: int = BOUND_BOXES, batch: int = 32) -> Bounded:
+    """Branch-and-bound lower bound of J_p over continuous bank sequences (module doc)."""
+    lo0, hi0 = bp.root
+    lbs, cen = bp.bound(lo0[None], hi0[None])
+    best_banks = None
+    boxes = 1
+    store_lo, store_hi = [lo0], [hi0]
+    heap = [(float(lbs[0]), 0)]
+
+    def incumbent(om: np.ndarray) -> None:
+        nonlocal ub, best_banks
+        if not bp.exact_centres:
+            return
+        for o in om:
+            banks = bp.banks_of(o)
+            j, _ = bp.ev.cost_of_banks(bp.i, banks)
+            if j < ub:
+                ub, best_banks = j, banks
+
+    incumbent(cen[np.argsort(lbs)[:1]])
+    while heap and boxes < max_boxes and heap[0][0] < ub - tol * max(abs(ub), shift):
+        take = []
+        while heap and len(take) < batch and heap[0][0] < ub - tol * max(abs(ub), shift):
+            take.append(heapq.heappop(heap)[1])
+        lo = np.array([store_lo[k] for k in take])
+        hi = np.array([store_hi[k] for k in take])
+        j = np.argmax((hi - lo) * bp.sens[None], axis=1)
+        mid = 0.5 * (lo[np.arange(len(take)), j] + hi[np.arange(len(take)), j])
+        lo_a, hi_a = lo.copy(), hi.copy()
+        hi_a[np.arange(len(take)), j] = mid
+        lo_b, hi_b = lo.copy(), hi.copy()
+        lo_b[np.arange(len(take)), j] = mid
+        clo, chi = np.concatenate([lo_a, lo_b]), np.concatenate([hi_a, hi_b])
+        lbs, cen = bp.bound(clo, chi)
+        boxes += len(clo)
+        incumbent(cen[np.argsort(lbs)[:2]])
+        for k in range(len(clo)):
+            if lbs[k] < ub:
+                store_lo.append(clo[k])
+                store_hi.append(chi[k])
+                heapq.heappush(heap, (float(lbs[k]), len(store_lo) - 1))
+    lb = min(ub, heap[0][0]) if heap else ub
+    status = "tol" if ub - lb <= tol * max(abs(ub), shift) else "budget"
+    return Bounded(float(lb), float(ub), best_banks, boxes, status)
+
+
+__all__ = ["BoundProblem", "Bounded", "lower_bound"]
