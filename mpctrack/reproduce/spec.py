@@ -70,11 +70,37 @@ class TableSpec:
     # result_figures(samples: Samples, out_dir: Path) -> PNG paths or (path, caption): figures
     # drawn from the table's own measured runs (no re-simulation)
     result_figures: Callable[[Any, Any], list[Any]] | None = None
+    # --quick runs only these rows / columns (None: all); the report says which it left out
+    quick_rows: tuple[str, ...] | None = None
+    quick_columns: tuple[str, ...] | None = None
+    ours: bool = False  # beyond the thesis: placed after the thesis's tables
+    # the report summary's cell (row, column): default, the first cell with a thesis number
+    headline: tuple[str, str] | None = None
 
     def __post_init__(self) -> None:
         for key in self.cells:
             if key[0] not in self.rows or key[1] not in self.columns:
                 raise ValueError(f"{self.name}: cell {key} outside rows/columns")
+        for name, kept, every in (("quick_rows", self.quick_rows, self.rows),
+                                  ("quick_columns", self.quick_columns, self.columns)):
+            if kept is not None and not set(kept) <= set(every):
+                raise ValueError(f"{self.name}: {name} {sorted(set(kept) - set(every))} "
+                                 "not in the table")
+
+    def rows_of(self, quick: bool) -> tuple[str, ...]:
+        """The rows a (quick) run has, in table order."""
+        keep = self.quick_rows if quick else None
+        return self.rows if keep is None else tuple(r for r in self.rows if r in keep)
+
+    def columns_of(self, quick: bool) -> tuple[str, ...]:
+        """The columns a (quick) run has, in table order."""
+        keep = self.quick_columns if quick else None
+        return self.columns if keep is None else tuple(c for c in self.columns if c in keep)
+
+    def cells_of(self, quick: bool) -> dict[tuple[str, str], Cell]:
+        """The cells a (quick) run has: those of :meth:`rows_of` × :meth:`columns_of`."""
+        rows, cols = set(self.rows_of(quick)), set(self.columns_of(quick))
+        return {k: c for k, c in self.cells.items() if k[0] in rows and k[1] in cols}
 
 
 _TABLES: dict[str, TableSpec] = {}
@@ -89,9 +115,9 @@ def register_table(spec: TableSpec) -> TableSpec:
 
 
 def tables() -> Mapping[str, TableSpec]:
-    """All registered tables, in thesis order."""
+    """All registered tables, in thesis order, the thesis's first, then ours."""
     registry.load_entry_points(registry.TABLE_GROUP)
-    return dict(sorted(_TABLES.items(), key=lambda kv: _thesis_order(kv[0])))
+    return dict(sorted(_TABLES.items(), key=lambda kv: (kv[1].ours, _thesis_order(kv[0]))))
 
 
 def _thesis_order(name: str) -> list[tuple[int, int | str]]:
@@ -101,16 +127,22 @@ def _thesis_order(name: str) -> list[tuple[int, int | str]]:
 
 # --------------------------------------------------------------------------- running
 
+class LeftOut(KeyError):
+    """A check read a cell the quick run left out (:attr:`TableSpec.quick_rows`)."""
+
+
 class Samples(Mapping[tuple[str, str], Mapping[str, float]]):
     """What a check reads: ``samples[(row, col)][metric]`` is the cell's mean over its
     seeds (as before), :meth:`values` the per-seed values and :meth:`paired` the paired
     verdict of two cells (common random numbers: value k of each is from seed k)."""
 
-    def __init__(self, spec: TableSpec, records: Sequence[dict[str, Any]]) -> None:
+    def __init__(self, spec: TableSpec, records: Sequence[dict[str, Any]],
+                 quick: bool = False) -> None:
         self.deterministic = spec.deterministic
         self._by_seed: dict[tuple[str, str], dict[int, Mapping[str, Any]]] = {}
         self._statuses: dict[tuple[str, str], dict[str, int]] = {}
-        for key, cell in spec.cells.items():
+        self.left_out = set(spec.cells) - set(spec.cells_of(quick))  # by a quick run
+        for key, cell in spec.cells_of(quick).items():
             runs = _cell_records(records, cell)
             self._by_seed[key] = {int(r.get("seed", 0)): r["metrics"] for r in runs}
             counts: dict[str, int] = {}
@@ -120,7 +152,7 @@ class Samples(Mapping[tuple[str, str], Mapping[str, float]]):
             self._statuses[key] = counts
 
     def __getitem__(self, key: tuple[str, str]) -> Mapping[str, float]:
-        runs = self._by_seed[key]
+        runs = self._runs(key)
         if not runs:
             raise KeyError(f"no runs for cell {key}")
         names = {m for metrics in runs.values() for m in metrics}
@@ -137,18 +169,27 @@ class Samples(Mapping[tuple[str, str], Mapping[str, float]]):
     def __len__(self) -> int:
         return len(self._by_seed)
 
+    def _runs(self, key: tuple[str, str]) -> dict[int, Mapping[str, Any]]:
+        if key in self.left_out:
+            raise LeftOut(key)
+        return self._by_seed[key]
+
+    def has(self, key: tuple[str, str]) -> bool:
+        """Whether the cell ran (in this run's rows and columns, with at least one seed)."""
+        return bool(self._by_seed.get(key))
+
     def statuses(self, key: tuple[str, str]) -> dict[str, int]:
         """The cell's decision statuses (``RunResult.statuses``) summed over its seeds."""
         return dict(self._statuses.get(key, {}))
 
     def seeds(self, key: tuple[str, str]) -> list[int]:
         """The seeds the cell ran, in order."""
-        return sorted(self._by_seed[key])
+        return sorted(self._runs(key))
 
     def values(self, key: tuple[str, str], metric: str,
                seeds: Sequence[int] | None = None) -> list[float]:
         """The cell's ``metric`` per seed (NaN where missing), in seed order."""
-        runs = self._by_seed[key]
+        runs = self._runs(key)
         out = []
         for s in self.seeds(key) if seeds is None else seeds:
             v = runs.get(s, {}).get(metric)
@@ -162,7 +203,7 @@ class Samples(Mapping[tuple[str, str], Mapping[str, float]]):
         ours with 0.75·theirs)."""
         from mpctrack.reproduce.stats import paired_verdict
 
-        common = sorted(set(self._by_seed[ours]) & set(self._by_seed[theirs]))
+        common = sorted(set(self._runs(ours)) & set(self._runs(theirs)))
         b = [scale_theirs * v for v in self.values(theirs, metric, common)]
         return paired_verdict(self.values(ours, metric, common), b, better,  # type: ignore[arg-type]
                               deterministic=self.deterministic)
@@ -192,15 +233,15 @@ def seeds_of(spec: TableSpec, quick: bool, seeds: int | None = None) -> int:
 
 
 def table_jobs(spec: TableSpec, quick: bool, n_seeds: int | None = None) -> list[Any]:
-    """The distinct runs a table needs (seeds 0 … N−1 for every cell: common random
-    numbers across the table's methods)."""
+    """The distinct runs a table needs (seeds 0 … N−1 for every cell of the run, the
+    quick run's rows and columns only: common random numbers across the table's methods)."""
     from mpctrack.experiments.sweep import Job
     from mpctrack.problem.load import find_formulation
 
     seeds = seeds_of(spec, quick, n_seeds)
     duration = spec.quick_duration if quick else spec.duration
     jobs = []
-    for cell in spec.cells.values():
+    for cell in spec.cells_of(quick).values():
         path = str(find_formulation(cell.formulation))
         jobs += [Job(path, cell.planner, s, duration) for s in range(seeds)]
     return list(dict.fromkeys(jobs))
@@ -235,55 +276,127 @@ def _fmt_clipped(metric: str, mean: float, half: float) -> str:
     return f"{fmt(metric, mean)} [{fmt(metric, lo)}, {fmt(metric, hi)}]"
 
 
-def render_findings(spec: TableSpec, samples: Samples) -> list[str]:
-    """The table's findings, one ✔/≈/✘ line each, with the paired statistic behind it."""
+UNDECIDED = "–"  # a finding the run is too small to decide: no verdict printed
+NOT_RUN = "·"  # a finding whose cells the quick run left out, or that could not run
+
+
+def findings(spec: TableSpec, samples: Samples, quick: bool = False
+             ) -> list[tuple[str, str]]:
+    """``(symbol, line)`` per finding of the table: ✔/≈/✘ with the paired statistic behind
+    it when decided — at least :data:`~.stats.MIN_PAIRS` paired seeds, or deterministic
+    runs ("deterministic: one run is the answer", no p-value) —, else ``–`` "too small to
+    decide (n = …)" and no verdict; ``·`` where a cell it needs is not in the quick run."""
     from mpctrack.reproduce.stats import WORDS, Verdict
 
+    run = "quick run: " if quick else ""
     out = []
     for check in spec.checks:
         try:
             statement, verdict = check(samples)
-        except (KeyError, ValueError, TypeError) as err:
-            out.append(f"- ≈ could not be decided: (check could not run: {err})")
+        except LeftOut as err:
+            out.append((NOT_RUN, f"- · {run}not decided, cell {err.args[0][0]} / "
+                                 f"{err.args[0][1]} is left out of the quick run"))
             continue
-        if isinstance(verdict, Verdict):
-            out.append(f"- {verdict.symbol} {verdict.word}: {statement} "
-                       f"({verdict.describe()})")
+        except (KeyError, ValueError, TypeError) as err:
+            out.append((NOT_RUN, f"- · could not be decided (check could not run: {err})"))
+            continue
+        if isinstance(verdict, Verdict) and not verdict.decided:
+            out.append((UNDECIDED, f"- – {run}too small to decide (n = {verdict.n}), no "
+                                   f"verdict: {statement} (Δ {_delta(verdict)})"))
+        elif isinstance(verdict, Verdict):
+            out.append((verdict.symbol, f"- {verdict.symbol} {verdict.word}: {statement} "
+                                        f"({verdict.describe()})"))
         elif isinstance(verdict, bool):
-            out.append(f"- {'✔' if verdict else '✘'} by means, untested: {statement}")
+            symbol = "✔" if verdict else "✘"
+            out.append((symbol, f"- {symbol} by means, untested: {statement}"))
         else:
-            out.append(f"- {verdict} {WORDS.get(str(verdict), '?')}: {statement}")
+            out.append((str(verdict), f"- {verdict} {WORDS.get(str(verdict), '?')}: "
+                                      f"{statement}"))
     return out
+
+
+def _delta(v: Any) -> str:
+    return "–" if not math.isfinite(v.diff) else f"{v.diff:+.3g}"
+
+
+def render_findings(spec: TableSpec, samples: Samples, quick: bool = False) -> list[str]:
+    """The table's findings, one line each (see :func:`findings`)."""
+    return [line for _, line in findings(spec, samples, quick)]
+
+
+def overall(symbols: Sequence[str]) -> str:
+    """One symbol for a table's findings: ✘ if any is reversed, ✔ if every decided one
+    holds, ≈ if some is not significant, – if none could be decided ("" without findings)."""
+    decided = [s for s in symbols if s in ("✔", "≈", "✘")]
+    if "✘" in decided:
+        return "✘"
+    if decided:
+        return "✔" if all(s == "✔" for s in decided) else "≈"
+    return UNDECIDED if symbols else ""
+
+
+def headline(spec: TableSpec, samples: Samples) -> tuple[str, str]:
+    """The summary's figure: (``row / column: metric``, ``thesis X, ours Y``) for the
+    table's headline cell (:attr:`TableSpec.headline`, else the first cell of the run with
+    a thesis number, else its first cell)."""
+    from mpctrack.experiments.report import METRICS, fmt
+
+    ran = [k for k in spec.cells if samples.has(k)]
+    key = spec.headline if spec.headline in ran else next(
+        (k for k in ran if spec.cells[k].thesis), ran[0] if ran else None)
+    if key is None:
+        return "–", "no runs"
+    cell = spec.cells[key]
+    metric = next((m for m in spec.metrics if m in cell.thesis), spec.metrics[0])
+    ours = fmt(metric, samples[key].get(metric))
+    theirs = fmt(metric, cell.thesis.get(metric)) if metric in cell.thesis else "–"
+    label = METRICS.get(metric, (metric,))[0]
+    return f"{key[0]} / {key[1]}: {label}", f"thesis {theirs}, ours {ours}"
 
 
 def render_table(spec: TableSpec, records: Sequence[dict[str, Any]], quick: bool,
                  n_seeds: int | None = None) -> str:
     """Markdown for one table: thesis beside ours for each metric, compute cost, checks."""
+    return render_table_parts(spec, records, quick, n_seeds)[0]
+
+
+def render_table_parts(spec: TableSpec, records: Sequence[dict[str, Any]], quick: bool,
+                       n_seeds: int | None = None) -> tuple[str, list[str], Samples]:
+    """:func:`render_table`'s markdown, its findings' symbols and its :class:`Samples`."""
     from mpctrack.experiments.report import METRICS, fmt, markdown_table, summarize
 
     wanted = tuple(dict.fromkeys(spec.metrics + TIME_METRICS + SAFETY_METRICS))
     summary = summarize(records, wanted)
+    cells = spec.cells_of(quick)
     cell_stats = {key: summary.get((c.formulation, c.planner), {}) for key, c in
-                  spec.cells.items()}
+                  cells.items()}
+    rows_run, cols_run = spec.rows_of(quick), spec.columns_of(quick)
     seeds = seeds_of(spec, quick, n_seeds)
     duration = spec.quick_duration if quick else spec.duration
     length = "each formulation's own duration" if duration is None else f"{duration:g} s runs"
-    out = [f"## {spec.name}: {spec.title}", "", f"Thesis: {spec.thesis_ref}. "
-           f"{seeds} seed{'s' if seeds != 1 else ''} per cell (seeds 0–{seeds - 1}, the same "
-           f"for every cell), {length}{' (quick)' if quick else ''}; ours = mean ± 95% CI "
-           "(Student t, clipped to the metric's range); the seeds each cell actually ran are "
-           "in the compute-cost table.", ""]
+    det = ", deterministic: one run is the answer" if spec.deterministic else ""
+    seeds_text = (f"1 seed per cell (seed 0){det}" if seeds == 1 else
+                  f"{seeds} seeds per cell (seeds 0–{seeds - 1}, the same for every cell)")
+    out = [f'<a id="{spec.name}"></a>', "", f"## {spec.name}: {spec.title}", "",
+           f"Thesis: {spec.thesis_ref}. {seeds_text}, {length}{' (quick)' if quick else ''}; "
+           "ours = mean ± 95% CI (Student t, clipped to the metric's range); the seeds each "
+           "cell actually ran are in the compute-cost table.", ""]
+    left = [r for r in spec.rows if r not in rows_run] + \
+        [c for c in spec.columns if c not in cols_run]
+    if left:
+        out += [f"Quick run: {len(left)} of {len(spec.rows) + len(spec.columns)} rows and "
+                f"columns left out ({'; '.join(left)}); the full run has them all.", ""]
     if spec.notes:
         out += [spec.notes, ""]
     for metric in spec.metrics:
         header = [METRICS.get(metric, (metric,))[0]]
-        for col in spec.columns:
+        for col in cols_run:
             header += [f"{col} thesis", f"{col} ours"]
         rows = []
-        for row in spec.rows:
+        for row in rows_run:
             line = [row]
-            for col in spec.columns:
-                cell = spec.cells.get((row, col))
+            for col in cols_run:
+                cell = cells.get((row, col))
                 if cell is None:
                     line += ["", ""]
                     continue
@@ -298,7 +411,7 @@ def render_table(spec: TableSpec, records: Sequence[dict[str, Any]], quick: bool
               "solver failures",
               "fallbacks"]
     rows = []
-    for (row, col), cell in spec.cells.items():
+    for (row, col), cell in cells.items():
         st = cell_stats[(row, col)]
 
         def g(m: str, st: Mapping[str, tuple[float, float, int]] = st) -> float:
@@ -316,19 +429,28 @@ def render_table(spec: TableSpec, records: Sequence[dict[str, Any]], quick: bool
                      _total(records, cell, "fallbacks")])
     out += ["Compute cost and safety (totals over seeds for counts):", "",
             markdown_table(header, rows), ""]
-    samples = Samples(spec, records)
+    samples = Samples(spec, records, quick)
     if spec.derive is not None:
-        derived = spec.derive(samples)
+        try:
+            derived = spec.derive(samples)
+        except LeftOut as err:
+            derived = (f"(derived rows: cell {err.args[0][0]} / {err.args[0][1]} is left out "
+                       "of the quick run)")
         if derived:
             out += [str(derived), ""]
+    symbols: list[str] = []
     if spec.checks:
         out += ["Thesis findings, as measured here (paired over the seeds both cells ran; "
                 "✔ holds and significant at 5%, ≈ not significant at this size, ✘ "
-                "significantly reversed; Δ is the mean paired difference, positive when the "
-                "finding's direction holds, with its 95% interval):", ""]
-        out += render_findings(spec, samples)
+                "significantly reversed, – too small to decide: fewer than 3 paired seeds "
+                "of runs that depend on the seed, so no verdict; Δ is the mean paired "
+                "difference, positive when the finding's direction holds, with its 95% "
+                "interval):", ""]
+        found = findings(spec, samples, quick)
+        symbols = [sym for sym, _ in found]
+        out += [line for _, line in found]
         out.append("")
-    return "\n".join(out)
+    return "\n".join(out), symbols, samples
 
 
 def _cell_records(records: Sequence[dict[str, Any]], cell: Cell) -> list[dict[str, Any]]:
@@ -358,58 +480,15 @@ def _min(records: Sequence[dict[str, Any]], cell: Cell, metric: str) -> float | 
     return min(vals) if vals else None
 
 
-def _metric_vs_time(spec: TableSpec, records: Sequence[dict[str, Any]], out: Any) -> Any:
-    """The table's first metric against decision time, one point per planner (the solver
-    comparison at a glance), from this table's runs only."""
-    from pathlib import Path
-
-    from mpctrack.experiments.plots import score_vs_decision_time
-
-    pairs = {(c.formulation, c.planner) for c in spec.cells.values()}
-    mine = [r for r in records if (r.get("formulation"), r.get("planner")) in pairs]
-    return score_vs_decision_time(mine, Path(out) / f"{spec.name}-{spec.metrics[0]}-vs-time.png",
-                                  spec.metrics[0])
 
 
 def run_tables(names: Sequence[str], quick: bool, out_dir: Any, executor: str = "processes",
                workers: int = 2, scheduler: str | None = None, resume: bool = False,
                progress: bool = True, figures: bool = True, seeds: int | None = None
                ) -> tuple[str, list[Any]]:
-    """Run the named tables into ``out_dir``; write ``report.md``; return it and failures.
-    ``seeds`` overrides every table's number of seeds per cell."""
-    from pathlib import Path
+    """Run the named tables into ``out_dir``; write ``report.md``; return it and failures
+    (:func:`mpctrack.reproduce.runner.run_tables`)."""
+    from mpctrack.reproduce.runner import run_tables as run
 
-    from mpctrack.experiments.results import write_atomic
-    from mpctrack.experiments.sweep import run_sweep
-
-    specs = [tables()[n] for n in names]
-    jobs = [j for s in specs for j in table_jobs(s, quick, seeds)]
-    records, failures = run_sweep(jobs, out_dir, executor, workers, scheduler, resume, progress)
-    out = Path(out_dir)
-    parts = ["# mpctrack reproduce" + (" (quick)" if quick else ""), ""]
-    for spec in specs:
-        mine = table_records(spec, records, quick, seeds)
-        parts.append(render_table(spec, mine, quick, seeds))
-        if figures:
-            paths: list[Any] = [(_metric_vs_time(spec, mine, out),
-                                 f"{spec.metrics[0]} (mean ± 95% CI over this table's seeds) "
-                                 "against median decision time, log axis")]
-            if spec.result_figures is not None:
-                paths += spec.result_figures(Samples(spec, mine), out)
-            paths += spec.figures(out, quick) if spec.figures is not None else []
-            for item in paths:
-                path, caption = item if isinstance(item, tuple) else (item, "")
-                rel = Path(path).relative_to(out) if Path(path).is_relative_to(out) else path
-                parts.append(f"![{Path(path).stem}]({rel})")
-                if caption:
-                    parts += ["", f"*{caption}*", ""]
-            parts.append("")
-    if failures:
-        parts += ["## Failed runs", ""] + [f"- {j.formulation} · {j.planner} · seed {j.seed}: "
-                                           f"{msg}" for j, msg in failures]
-    text = "\n".join(parts) + "\n"
-    write_atomic(out / "report.md", text)
-    from mpctrack.experiments.report import to_html
-
-    write_atomic(out / "report.html", to_html(text, out, "mpctrack reproduce"))
-    return text, failures
+    return run(names, quick, out_dir, executor, workers, scheduler, resume, progress,
+               figures, seeds)

@@ -31,6 +31,10 @@ from scipy import stats
 
 HOLDS, UNCLEAR, REVERSED = "✔", "≈", "✘"
 WORDS = {HOLDS: "holds", UNCLEAR: "not significant", REVERSED: "reversed"}
+# a verdict stands on at least this many paired seeds, unless the runs are deterministic
+# (issue 25: "✘ reversed … p 0, n 1" read as significant)
+MIN_PAIRS = 3
+DETERMINISTIC = "exact (deterministic runs)"
 
 
 @dataclass(frozen=True)
@@ -52,10 +56,22 @@ class Verdict:
         """"holds", "not significant" or "reversed"."""
         return WORDS[self.symbol]
 
+    @property
+    def decided(self) -> bool:
+        """Whether the verdict may be printed: at least :data:`MIN_PAIRS` pairs, or
+        deterministic runs (one run is the answer)."""
+        return self.method == DETERMINISTIC or self.n >= MIN_PAIRS
+
     def describe(self, scale: float = 1.0, unit: str = "") -> str:
-        """``Δ +3.1 [+1.2, +5.0], p 0.01, n 5, paired t`` with values times ``scale``."""
+        """``Δ +3.1 [+1.2, +5.0], p 0.01, n 5, paired t`` with values times ``scale``;
+        deterministic runs: ``deterministic: one run is the answer, Δ +3.1`` (no p-value);
+        too few pairs: ``too small to decide (n = 2), Δ +3.1`` (no p-value)."""
         def f(x: float) -> str:
             return "–" if not math.isfinite(x) else f"{scale * x:+.3g}{unit}"
+        if self.method == DETERMINISTIC:
+            return f"deterministic: one run is the answer, Δ {f(self.diff)}"
+        if not self.decided:
+            return f"too small to decide (n = {self.n}), Δ {f(self.diff)}"
         p = "–" if not math.isfinite(self.p) else f"{self.p:.2g}"
         return f"Δ {f(self.diff)} [{f(self.low)}, {f(self.high)}], p {p}, n {self.n}, " \
                f"{self.method}"
@@ -84,7 +100,7 @@ def paired_verdict(ours: Sequence[float], theirs: Sequence[float],
     if (n >= 2 or deterministic) and np.allclose(d, d[0], rtol=1e-9, atol=1e-12):
         symbol = HOLDS if mean > 0 else REVERSED if mean < 0 else UNCLEAR
         return Verdict(symbol, mean, mean, mean, n, 0.0 if mean else 1.0,
-                       "exact (deterministic runs)" if deterministic else
+                       DETERMINISTIC if deterministic else
                        "exact (all pairs equal)")
     if n < 2:
         return Verdict(UNCLEAR, mean, math.nan, math.nan, n, math.nan, "one pair")
