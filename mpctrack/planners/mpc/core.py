@@ -24,10 +24,13 @@ sequences instead of a discrete tree (docs/architecture.md). :class:`MPCProblem`
   :func:`mpctrack.costs.thesis.hinge` inside the optimiser (``smooth_m``); the ``cost``
   reported is the exact J_p of the flown-model rollout of the plan, the same number greedy
   and A* report;
-* the receding horizon: any failure of the subclass's :meth:`MPCProblem.solve`
-  (exception, non-success status, NaN) flies the shifted previous plan, or — with none
-  left — the greedy planner of :mod:`mpctrack.planners.search` on the same costs; both
-  count as ``solver_failures`` and ``fallbacks``. The command then passes the NFZ guard
+* the receding horizon: every answer of the subclass's solver is checked
+  (:mod:`mpctrack.planners.mpc.checks`: finite, bank bounds and rate, dynamics defects,
+  NFZ constraints, tolerances ``check_*_tol``); any failure (exception, non-success
+  status, an answer that fails a check — counted also as ``answer_violations``) flies the
+  shifted previous plan, or — with none left — the greedy planner of
+  :mod:`mpctrack.planners.search` on the same costs; both count as ``solver_failures``
+  and ``fallbacks``. The command then passes the NFZ guard
   (overrides counted): the hard constraints are the primary mechanism, the guard the last
   line of defence.
 
@@ -58,6 +61,7 @@ from mpctrack.costs.thesis import (
 from mpctrack.dynamics.xp import CASADI
 from mpctrack.interfaces import Decision, Observation
 from mpctrack.planners.mpc.buffered import Buffered
+from mpctrack.planners.mpc.checks import Answer, check_answer
 from mpctrack.planners.mpc.codegen import compiled_functions
 from mpctrack.planners.mpc.horizon import Step, Stored, assign_slots, shift_plan
 from mpctrack.planners.safety import guarded, make_guard
@@ -132,6 +136,21 @@ class MPCOptions(SearchOptions):
         "D of the greedy fallback and of the greedy initial guess", ge=1, le=1001, default=41)
     max_iter: int = option(
         "solver iteration limit (0 forces a failure, for tests)", ge=0, le=100000, default=100)
+    check_bound_tol: float = option(
+        "tolerance of the answer check on the bank bounds and bank-rate bound (rad), the "
+        "pinned X_0 and the slacks ≥ 0 (mpctrack.planners.mpc.checks); the default covers "
+        "OSQP's eps = 1e-4 (LTV-MPC), converged NLP solvers keep their bounds to ~1e-8",
+        ge=0, default=1e-3)
+    check_defect_tol: float = option(
+        "tolerance of the answer check on the dynamics defects, m / rad: the returned "
+        "shooting-node states against the returned commands re-rolled with the shared model "
+        "(where the solver returns states); RTI's one SQP step leaves its second-order "
+        "term there",
+        ge=0, default=1.0)
+    check_nfz_tol: float = option(
+        "tolerance of the answer check on the NFZ constraints d_i + s ≥ R_i + nfz_margin at "
+        "the constraint points of the re-rolled plan, m",
+        ge=0, default=0.5)
     compile: bool = option(
         "generate C for the CasADi functions and build it with the system compiler (cached "
         "on disk per problem structure, mpctrack.planners.mpc.codegen); without a compiler, "
@@ -191,6 +210,7 @@ class MPCProblem:
         self.nfz_only = dataclasses.replace(self.scene, occ_centers=np.zeros((0, 2)),
                                             occ_radii=np.zeros(0))
         self._roll, self._sub = (Buffered(f) for f in self._rollout_functions())
+        self._linstep: Buffered | None = None  # built on first use (checks, RTI)
 
     # ------------------------------------------------------------ symbolic pieces
     def n_params(self) -> int:
@@ -369,9 +389,24 @@ class MPCProblem:
         return self.astar_banks[np.asarray(seq)], cost
 
     # ------------------------------------------------------------- receding horizon
-    def solve(self, step: Step) -> tuple[bool, np.ndarray, dict[str, Any], Stored | None]:
-        """Subclass: ``(ok, banks (N,), info, plan to store or None)``."""
+    def _solve(self, step: Step) -> tuple[bool, Answer, dict[str, Any], Stored | None]:
+        """Subclass: ``(ok, answer as returned, info, plan to store or None)``."""
         raise NotImplementedError
+
+    def solve(self, step: Step) -> tuple[bool, np.ndarray, dict[str, Any], Stored | None]:
+        """The subclass's :meth:`_solve`, its answer checked (:mod:`.checks`): ``(ok, banks
+        (N,), info, plan to store or None)``. A reported success whose answer fails a check
+        is a failure with status ``violated:<check>`` (the solver's own in
+        ``solver_status``), counted in ``answer_violations``."""
+        ok, ans, info, stored = self._solve(step)
+        info = {**info, "answer_violations": 0}
+        if ok:
+            bad, excess = check_answer(self, step, ans)
+            if bad is not None:
+                ok, stored = False, None
+                info.update(solver_status=info.get("status"), status=bad, answer_violations=1,
+                            violation=excess[bad.split(":", 1)[1]])
+        return ok, np.asarray(ans.u, float), info, stored
 
     def prepare(self, obs: Observation, partners: Sequence[tuple[np.ndarray, np.ndarray]] = ()
                 ) -> Step:
@@ -426,10 +461,8 @@ class MPCProblem:
             msg = str(err).strip().splitlines()
             ok, u, stored = False, step.guess_u, None
             info = {"status": f"exception:{type(err).__name__}", "iterations": 0,
-                    "error": msg[-1][:300] if msg else ""}
+                    "error": msg[-1][:300] if msg else "", "answer_violations": 0}
         solve_ms = (time.perf_counter() - t0) * 1e3
-        if ok and not np.all(np.isfinite(u)):
-            ok, info = False, {**info, "status": "nan"}
         info = {**info, **step.counts, "init": step.init, "solve_ms": solve_ms,
                 "prepare_ms": prepare_ms,
                 "solver_failures": int(not ok), "fallbacks": int(not ok)}

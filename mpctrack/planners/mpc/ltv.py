@@ -37,6 +37,7 @@ import osqp
 import scipy.sparse as sp
 
 from mpctrack.dynamics.xp import CASADI
+from mpctrack.planners.mpc.checks import Answer
 from mpctrack.planners.mpc.codegen import compiled_functions
 from mpctrack.planners.mpc.core import MPCOptions, MPCProblem, Step, Stored
 from mpctrack.problem.config import option
@@ -298,7 +299,10 @@ class LTVMPC(MPCProblem):
             y[self.stage_rows] = self.y[self.stage_rows[src]]
         return y
 
-    def solve(self, step: Step) -> tuple[bool, np.ndarray, dict[str, Any], Stored | None]:
+    def _solve(self, step: Step) -> tuple[bool, Answer, dict[str, Any], Stored | None]:
+        """The QPs about the linearisation plan; the answer is the accepted plan as the QP
+        returned it (not clipped), with every QP's full step and the last accepted QP's
+        NFZ slacks (checked by the core, :mod:`.checks`)."""
         o: LTVOptions = self.opts  # type: ignore[assignment]
         N, state = self.N, step.state
         part = np.zeros((3, self.n_partners * N))
@@ -309,23 +313,38 @@ class LTVMPC(MPCProblem):
         y = self._shift_y(step.shift) if step.init == "shift" and o.warm_start_dual else None
         merit, _, _ = self._penalised(state, ubar, step)
         iters, status, obj = 0, "", float("nan")
+        answer = Answer(ubar)
         for _ in range(o.qp_iterations):
             res = self._qp(state, ubar, xs, step, part, y)
             iters += int(res.info.iter)
             status, obj = str(res.info.status), float(res.info.obj_val)
-            if res.info.status_val not in ACCEPTED or not np.all(np.isfinite(res.x)):
-                return False, ubar, {"status": status, "iterations": iters}, None
-            y = self.y = np.asarray(res.y, float).copy()
+            if res.info.status_val not in ACCEPTED:
+                return False, answer, {"status": status, "iterations": iters}, None
             du = np.asarray(res.x[:N], float)
+            answer.other_u.append(ubar + du)
+            if not np.all(np.isfinite(res.x)):  # the core's check fails it
+                answer.u = ubar + du
+                break
+            y = self.y = np.asarray(res.y, float).copy()
             accepted = False
             for alpha in ((1.0, 0.5, 0.25) if o.line_search else (1.0,)):
-                m_new, u_new, xs_new = self._penalised(state, ubar + alpha * du, step)
+                raw = ubar + alpha * du
+                m_new, u_new, xs_new = self._penalised(state, raw, step)
                 if not o.line_search or m_new <= merit:
+                    answer.u, answer.slack = raw, self._slacks(res.x, alpha)
                     ubar, xs, merit, accepted = u_new, xs_new, m_new, True
                     break
             if not accepted or float(np.max(np.abs(du))) < 1e-6:
                 break
-        return True, ubar, {"status": status, "iterations": iters, "qp_cost": obj}, None
+        return True, answer, {"status": status, "iterations": iters, "qp_cost": obj}, None
+
+    def _slacks(self, x: np.ndarray, alpha: float) -> np.ndarray | None:
+        """The QP's NFZ slacks (N·m, Kn) of a full step (``alpha`` = 1); None without slacks
+        or for a shortened step (no slack of the QP belongs to it: the core's NFZ check of
+        soft constraints is then skipped)."""
+        if self.isl is None or alpha != 1.0:
+            return None
+        return np.asarray(x, float)[self.isl.reshape(-1, self.Kn)]
 
 
 @register_planner("ltv-mpc", LTVOptions)

@@ -47,6 +47,7 @@ import numpy as np
 
 from mpctrack.dynamics.xp import CASADI
 from mpctrack.planners.mpc.buffered import Buffered
+from mpctrack.planners.mpc.checks import Answer
 from mpctrack.planners.mpc.codegen import compiled_nlpsol
 from mpctrack.planners.mpc.core import MPCOptions, MPCProblem, Step, Stored
 from mpctrack.problem.config import ConfigValueError, option
@@ -355,7 +356,7 @@ class NMPC(MPCProblem):
             lam_x[lay.x[0]] = 0.0  # X_0 is pinned: its multipliers are new
         return lam_x, lam_g
 
-    def solve(self, step: Step) -> tuple[bool, np.ndarray, dict[str, Any], Stored | None]:
+    def _solve(self, step: Step) -> tuple[bool, Answer, dict[str, Any], Stored | None]:
         state = step.state
         # m = 1: the shooting nodes are the rollout's own states (the same arcs)
         sub = step.guess_x if self.m == 1 else self.sub_states(state, step.guess_u)
@@ -386,8 +387,7 @@ class NMPC(MPCProblem):
             ok = bool(st.get("success", False))
         if self.opts.solver == "fatrop":  # fatrop reports an integer code
             status = "Solve_Succeeded" if ok else f"fatrop_{status}"
-        ok = ok and bool(np.all(np.isfinite(w)))
-        _, u = self.unpack(w)
+        states, u = self.unpack(w)
         self.last = {"w": w, "g": np.asarray(sol["g"], float).ravel(), "lbg": lbg, "ubg": ubg,
                      "lbx": lbx, "ubx": ubx}
         info = {"status": status, "iterations": iters,
@@ -403,7 +403,11 @@ class NMPC(MPCProblem):
             info["slack_max_m"] = float(np.max(w[self._slack_all], initial=0.0))
         stored = Stored(0.0, u.copy(), np.asarray(sol["lam_x"], float).ravel(),
                         np.asarray(sol["lam_g"], float).ravel())
-        return ok, u.copy(), info, stored
+        answer = Answer(u.copy(), states if self.lay.x else None,
+                        w[self._slack_idx] if self.slack else None)
+        if self.opts.solver == "rti" and self.lay.x:  # one step: linearised dynamics
+            answer.lin = (sub, step.guess_u)
+        return ok, answer, info, stored
 
 
 @register_planner("nmpc", NMPCOptions)
