@@ -22,7 +22,9 @@ failure**. QPs whose reference is not optimal or not feasible to FEAS_TOL are le
 every share (counted as ``reference_failed``).
 
 The default is chosen by a stated rule (:func:`choose_default`): among the plugins with no
-unreported failure that solve every configuration, those whose median time is at most
+unreported failure that can be built for every configuration and agree on at least
+``MIN_AGREE`` = 99 % of the QPs (a solver that always says "failed" never lies, but cannot be
+the default), those whose median time is at most
 ``FAST_FACTOR`` times the fastest one's are the fast ones; the most accurate of them (highest
 agree_share, then the lower median time) is the recommended default.
 """
@@ -32,8 +34,11 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -43,11 +48,19 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+import qp_data  # noqa: E402  (benchmarks/ on the path first)
+
 FEAS_TOL = 1e-6  # issue 23: bounds and constraints to 1e-6
 OBJ_RTOL = 1e-4  # objective agreement, relative to max(1, |f_ref|)
-FAST_FACTOR = 2.0  # "fast": median time within this factor of the fastest trustworthy plugin
+FAST_FACTOR = 2.0  # "fast": median time within this factor of the fastest candidate
+MIN_AGREE = 0.99  # a candidate default answers (correctly) at least this share of the QPs
 REF_TOL = 1e-10  # Clarabel's gap and feasibility tolerances
-PLUGINS = ("qrqp", "piqp", "hpipm", "daqp", "proxqp", "osqp", "highs", "qpoases", "ipqp")
+PLUGINS = ("qrqp", "piqp", "hpipm", "hpipm-inf1e4", "daqp", "proxqp", "osqp", "highs",
+           "qpoases", "ipqp")
+# a label with a dash is a plugin with other options: hpipm replaces infinite bounds by its
+# option inf (1e8 by default), and with 1e8 it stops at its iteration limit on every QP with
+# one-sided NFZ rows (measured: 0 of 25 ch5-road-simple-ms QPs; 25 of 25 with 1e4)
+VARIANT_OPTIONS: dict[str, dict[str, Any]] = {"hpipm-inf1e4": {"inf": 1e4}}
 DATA = HERE / "data"
 LIE_PATH = HERE.parent / "tests" / "data" / "qrqp_lie.npz"
 
@@ -137,16 +150,19 @@ def reference(qp: dict[str, Any]) -> tuple[bool, np.ndarray, float]:
 
 
 # ------------------------------------------------------------------- the plugins
-def conic_solver(plugin: str, data: Any) -> Solve:
-    """A ``Solve`` of one configuration's QPs (one sparsity) by CasADi's ``plugin``;
-    raises when the plugin cannot be built for that structure."""
+def conic_solver(label: str, data: Any) -> Solve:
+    """A ``Solve`` of one configuration's QPs (one sparsity) by CasADi's plugin ``label``
+    (or ``plugin-variant``, :data:`VARIANT_OPTIONS`); raises when it cannot be built for
+    that structure."""
     import casadi
 
     hsp = casadi.Sparsity.triplet(*(int(v) for v in data["h_shape"]),
                                   data["h_rows"].tolist(), data["h_cols"].tolist())
     asp = casadi.Sparsity.triplet(*(int(v) for v in data["a_shape"]),
                                   data["a_rows"].tolist(), data["a_cols"].tolist())
-    opts = {"error_on_fail": False, **PLUGIN_OPTIONS.get(plugin, {})}
+    plugin = label.split("-")[0]
+    opts = {"error_on_fail": False, **PLUGIN_OPTIONS.get(plugin, {}),
+            **VARIANT_OPTIONS.get(label, {})}
     solver = casadi.conic(f"qp_{plugin}", plugin, {"h": hsp, "a": asp}, opts)
 
     def solve(qp: dict[str, Any]) -> tuple[bool, np.ndarray, float, str]:
@@ -210,9 +226,9 @@ def choose_default(summary: dict[str, dict[str, Any]], built_everywhere: set[str
                    ) -> dict[str, Any]:
     """The most accurate of the fast ones (module docstring's rule)."""
     trusted = [p for p, s in summary.items() if s["unreported_failures"] == 0
-               and p in built_everywhere and s["n"] > 0]
+               and p in built_everywhere and s["n"] > 0 and s["agree_share"] >= MIN_AGREE]
     if not trusted:
-        return {"default": None, "rule": RULE, "reason": "no plugin without unreported failures"}
+        return {"default": None, "rule": RULE, "reason": "no candidate"}
     fastest = min(summary[p]["time_ms_median"] for p in trusted)
     fast = [p for p in trusted if summary[p]["time_ms_median"] <= FAST_FACTOR * fastest]
     best = max(fast, key=lambda p: (summary[p]["agree_share"], -summary[p]["time_ms_median"]))
@@ -220,138 +236,184 @@ def choose_default(summary: dict[str, dict[str, Any]], built_everywhere: set[str
             "fastest_trusted_ms": fastest}
 
 
-RULE = (f"candidates: unreported_failures == 0 and built for every recorded configuration; "
+RULE = (f"candidates: unreported_failures == 0, agree_share >= {MIN_AGREE} and built for "
+        f"every recorded configuration; "
         f"fast: time_ms_median <= {FAST_FACTOR} x the fastest candidate's; default: the fast "
         f"one with the highest agree_share (ties: lower time_ms_median)")
 
 
 # --------------------------------------------------------------------------- running
-def recorded(quick: bool, refresh: bool) -> dict[str, Any]:
-    """The saved QPs per configuration (recorded first when missing or ``refresh``)."""
+def recorded(refresh: bool) -> list[str]:
+    """The configurations' names, recorded first when missing or ``refresh``."""
     import qp_record
 
     DATA.mkdir(exist_ok=True)
-    out = {}
     for src in qp_record.SOURCES:
         path = DATA / f"qp_{src.name}.npz"
         if refresh or not path.exists():
             t0 = time.perf_counter()
-            arrays = qp_record.record(src, quick=False)
+            arrays = qp_record.record(src)
             qp_record.save(path, arrays, src)
             print(f"recorded {src.name}: {arrays['g'].shape[0]} of {int(arrays['n_recorded'])} "
                   f"QPs in {time.perf_counter() - t0:.1f} s -> {path.relative_to(HERE.parent)}",
                   flush=True)
-        data = dict(np.load(path))
-        if quick:  # every 4th QP
-            n = data["g"].shape[0]
-            per_qp = [k for k, v in data.items() if k.endswith("_vals")
-                      or (k in qp_record.QP_FIELDS or k == "step")]
-            for k in per_qp:
-                if data[k].ndim and data[k].shape[0] == n:
-                    data[k] = data[k][::4]
-        out[src.name] = data
-    return out
+    return [src.name for src in qp_record.SOURCES]
 
 
-def save_lie(name: str, data: Any, k: int, qp: dict[str, Any], v: dict[str, Any],
-             f_ref: float) -> None:
+def worker(plugin: str, source: str, refs: Path, out: Path, start: int, quick: bool) -> None:
+    """Solve ``source``'s QPs from ``start`` with ``plugin``, one JSON line per QP appended
+    to ``out`` as soon as it is known (a crash loses no verdict before it)."""
+    data = qp_data.load(DATA / f"qp_{source}.npz", quick)
+    ref = np.load(refs)
+    with out.open("a") as fh:
+        try:
+            solve = conic_solver(plugin, data)
+        except RuntimeError as err:
+            fh.write(json.dumps({"build_failed": str(err).strip().splitlines()[-1][:160]}) + "\n")
+            return
+        qps = qp_data.qp_list(data)
+        for k in range(start, len(qps)):
+            v = evaluate(solve, [qps[k]], [(bool(ref["usable"][k]), float(ref["f"][k]))])[0]
+            fh.write(json.dumps({"k": k, "v": v}) + "\n")
+            fh.flush()
+
+
+def _failed(status: str) -> dict[str, Any]:
+    return {"kind": "reported", "status": status, "bound_violation": float("inf"),
+            "row_violation": float("inf"), "feasible": False, "objective_agrees": False,
+            "below_reference": False}
+
+
+def run_plugin(plugin: str, source: str, refs: Path, n: int, usable: np.ndarray, quick: bool,
+               tmp: Path) -> tuple[list[dict[str, Any] | None], str | None]:
+    """Every verdict of ``plugin`` on ``source``, each solve in a child process (hpipm
+    segfaults on the condensed QPs): a crash is a reported failure of that QP, and the
+    child restarts after it. Returns the verdicts and a build failure, if any."""
+    out = tmp / f"{plugin}-{source}.jsonl"
+    verdicts: dict[int, dict[str, Any] | None] = {}
+    start = 0
+    while start < n:
+        cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", plugin, source,
+               str(refs), str(out), str(start)] + (["--quick"] if quick else [])
+        run = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        lines = [json.loads(ln) for ln in out.read_text().splitlines()] if out.exists() else []
+        for rec in lines:
+            if "build_failed" in rec:
+                return [_failed(f"build failed: {rec['build_failed']}") if usable[k] else None
+                        for k in range(n)], rec["build_failed"]
+            verdicts[rec["k"]] = rec["v"]
+        done = max(verdicts, default=-1) + 1
+        if run.returncode == 0 and done >= n:
+            break
+        if run.returncode == 0:
+            raise RuntimeError(f"{plugin} on {source}: worker stopped at {done} of {n}: "
+                               f"{run.stderr[-300:]}")
+        verdicts[done] = _failed(f"crashed (exit {run.returncode})") if usable[done] else None
+        start = done + 1
+    return [verdicts[k] for k in range(n)], None
+
+
+def save_lie(source: str, data: Any, k: int, v: dict[str, Any], f_ref: float) -> None:
     """One QP on which qrqp reports success and leaves the bounds: tests/data/qrqp_lie.npz."""
     LIE_PATH.parent.mkdir(exist_ok=True)
     keep = {f: data[f] for f in ("h_shape", "h_rows", "h_cols", "a_shape", "a_rows", "a_cols")}
+    per_qp = {f: data[f][k] for f in ("h_vals", "a_vals", "g", "lbx", "ubx", "lba", "uba", "x0",
+                                      "lam_x0", "lam_a0")}
     np.savez_compressed(
-        LIE_PATH, **keep, h_vals=qp["h_vals"], a_vals=qp["a_vals"],
-        **{f: qp[f] for f in ("g", "lbx", "ubx", "lba", "uba", "x0", "lam_x0", "lam_a0")},
-        reference_objective=np.array(f_ref), qrqp_objective=np.array(v["objective"]),
+        LIE_PATH, **keep, **per_qp, reference_objective=np.array(f_ref),
+        qrqp_objective=np.array(v["objective"]),
         qrqp_bound_violation=np.array(v["bound_violation"]),
-        source=np.array(f"{name} QP {k} (decision {int(data['step'][k])})"))
+        source=np.array(f"benchmarks/data/qp_{source}.npz QP {k} (closed-loop decision "
+                        f"{int(data['step'][k])})"))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--json", type=Path, required=True)
+    ap.add_argument("--json", type=Path)
     ap.add_argument("--quick", action="store_true", help="every 4th recorded QP")
     ap.add_argument("--record", action="store_true", help="re-record the QPs first")
     ap.add_argument("--plugins", default=",".join(PLUGINS))
     ap.add_argument("--save-lie", action="store_true",
-                    help=f"write the worst qrqp bound violation to {LIE_PATH.name}")
+                    help=f"write qrqp's worst unreported bound violation to {LIE_PATH.name}")
+    ap.add_argument("--worker", nargs=5, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.worker:
+        plugin, source, refs, out, start = args.worker
+        worker(plugin, source, Path(refs), Path(out), int(start), args.quick)
+        return 0
+    if args.json is None:
+        ap.error("--json FILE is required")
     import casadi
-    import qp_record
 
-    plugins = [p for p in args.plugins.split(",") if p and casadi.has_conic(p)]
-    sets = recorded(args.quick, args.record)
+    plugins = [p for p in args.plugins.split(",") if p and casadi.has_conic(p.split("-")[0])]
+    names = recorded(args.record)
     per: dict[str, list[Any]] = {p: [] for p in plugins}
     per_source: dict[str, dict[str, Any]] = {p: {} for p in plugins}
     built: dict[str, set[str]] = {p: set() for p in plugins}
-    ref_failed, n_total, ref_ms = 0, 0, []
-    lie: tuple[float, Any] | None = None
-    for name, data in sets.items():
-        qps = qp_record.qp_list(data)
-        refs = []
-        for qp in qps:
-            t0 = time.perf_counter()
-            usable, _, f = reference(qp)
-            ref_ms.append(1e3 * (time.perf_counter() - t0))
-            refs.append((usable, f))
-        n_total += len(qps)
-        ref_failed += sum(not u for u, _ in refs)
-        for p in plugins:
-            try:
-                solve = conic_solver(p, data)
-            except RuntimeError as err:
-                msg = f"build failed: {str(err).strip().splitlines()[-1][:120]}"
-                vs = [None if not u else {"kind": "reported", "status": msg,
-                                          "bound_violation": float("inf"),
-                                          "row_violation": float("inf"), "feasible": False,
-                                          "objective_agrees": False, "below_reference": False}
-                      for u, _ in refs]
-            else:
-                built[p].add(name)
-                vs = evaluate(solve, qps, refs)
-            per[p] += vs
-            s = summarise(vs)
-            per_source[p][name] = {k: s[k] for k in ("n", "agree", "unreported_failures",
-                                                     "reported_failures", "time_ms_median")}
-            if p == "qrqp":
-                for k, v in enumerate(vs):
-                    if v and v["kind"] == "unreported" and v["bound_violation"] > FEAS_TOL \
-                            and (lie is None or v["bound_violation"] > lie[0]):
-                        lie = (v["bound_violation"], (name, data, k, qps[k], v, refs[k][1]))
-        print(f"{name}: {len(qps)} QPs, reference failed on {sum(not u for u, _ in refs)}",
-              flush=True)
+    sources, ref_ms, ref_failed, n_total = {}, [], 0, 0
+    lie: tuple[float, tuple[Any, ...]] | None = None
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        for name in names:
+            data = qp_data.load(DATA / f"qp_{name}.npz", args.quick)
+            qps = qp_data.qp_list(data)
+            usable, fs = np.zeros(len(qps), bool), np.full(len(qps), np.nan)
+            for k, qp in enumerate(qps):
+                t0 = time.perf_counter()
+                usable[k], _, fs[k] = reference(qp)
+                ref_ms.append(1e3 * (time.perf_counter() - t0))
+            refs = tmp / f"ref-{name}.npz"
+            np.savez(refs, usable=usable, f=fs)
+            n_total += len(qps)
+            ref_failed += int((~usable).sum())
+            sources[name] = {"qps": len(qps), "n_vars": int(data["g"].shape[1]),
+                             "n_rows": int(data["lba"].shape[1]),
+                             "reference_failed": int((~usable).sum()),
+                             **{k[5:]: str(v) for k, v in data.items() if k.startswith("meta_")}}
+            for p in plugins:
+                vs, build_error = run_plugin(p, name, refs, len(qps), usable, args.quick, tmp)
+                if build_error is None:
+                    built[p].add(name)
+                per[p] += vs
+                s = summarise(vs)
+                per_source[p][name] = {k: s[k] for k in ("n", "agree", "unreported_failures",
+                                                         "reported_failures", "time_ms_median")}
+                per_source[p][name]["statuses"] = dict(Counter(
+                    v["status"] for v in vs if v is not None and v["kind"] != "agree"))
+                if p == "qrqp":
+                    for k, v in enumerate(vs):
+                        if v and v["kind"] == "unreported" and v["bound_violation"] > FEAS_TOL \
+                                and (lie is None or v["bound_violation"] > lie[0]):
+                            lie = (v["bound_violation"], (name, data, k, v, float(fs[k])))
+            print(f"{name}: {len(qps)} QPs, reference unusable on {int((~usable).sum())}; " +
+                  ", ".join(f"{p} {per_source[p][name]['agree']}" for p in plugins), flush=True)
     summary = {p: summarise(per[p]) for p in plugins}
     for p in plugins:
         summary[p]["per_source"] = per_source[p]
         summary[p]["built_for"] = sorted(built[p])
-    choice = choose_default(summary, {p for p in plugins if built[p] == set(sets)})
+    choice = choose_default(summary, {p for p in plugins if built[p] == set(names)})
     result = {"qps": n_total, "reference": "cvxpy + Clarabel", "reference_tol": REF_TOL,
-              "reference_failed": ref_failed, "reference_time_ms_median":
-              statistics.median(ref_ms), "feas_tol": FEAS_TOL, "obj_rtol": OBJ_RTOL,
-              "quick": args.quick, "casadi": casadi.__version__,
-              "sources": {n: {"qps": int(d["g"].shape[0]), "n_vars": int(d["g"].shape[1]),
-                              "n_rows": int(d["lba"].shape[1]),
-                              "formulation": str(d["meta_formulation"]),
-                              "variant": str(d["meta_variant"]),
-                              "overrides": str(d["meta_overrides"]),
-                              "wind": str(d["meta_wind"])} for n, d in sets.items()},
-              "plugins": summary, "choice": choice}
+              "reference_failed": ref_failed,
+              "reference_time_ms_median": statistics.median(ref_ms), "feas_tol": FEAS_TOL,
+              "obj_rtol": OBJ_RTOL, "quick": args.quick, "casadi": casadi.__version__,
+              "sources": sources, "plugins": summary, "choice": choice}
     if lie is not None:
-        result["qrqp_lie"] = {"source": lie[1][0], "qp": lie[1][2],
-                              "bound_violation": lie[0], "objective": lie[1][4]["objective"],
-                              "reference_objective": lie[1][5]}
+        name, data, k, v, f_ref = lie[1]
+        result["qrqp_lie"] = {"source": name, "qp": k, "bound_violation": lie[0],
+                              "objective": v["objective"], "reference_objective": f_ref}
         if args.save_lie:
             save_lie(*lie[1])
             result["qrqp_lie"]["saved"] = str(LIE_PATH.relative_to(HERE.parent))
     args.json.write_text(json.dumps(result, indent=2, default=float))
     print(f"\n{n_total} QPs, reference (Clarabel) usable on {n_total - ref_failed}; agree = "
           f"success, feasible to {FEAS_TOL:g}, |f - f_ref| <= {OBJ_RTOL:g} max(1, |f_ref|)")
-    print("| plugin | agree_share | unreported | (bounds / rows / objective) | reported | "
+    print("| plugin | agree_share | unreported (bounds / rows / objective) | reported | "
           "median ms | p95 ms | max bound viol. on success |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     for p, s in sorted(summary.items(), key=lambda kv: -kv[1]["agree_share"]):
-        print(f"| {p} | {s['agree_share']:.3f} | {s['unreported_failures']} | "
-              f"{s['unreported_bound_violations']} / {s['unreported_row_violations']} / "
-              f"{s['unreported_objective_only']} | {s['reported_failures']} | "
+        print(f"| {p} | {s['agree_share']:.3f} | {s['unreported_failures']} "
+              f"({s['unreported_bound_violations']} / {s['unreported_row_violations']} / "
+              f"{s['unreported_objective_only']}) | {s['reported_failures']} | "
               f"{s['time_ms_median']:.3f} | {s['time_ms_p95']:.3f} | "
               f"{s['max_bound_violation_success']:.3g} |")
     print(f"\nrule: {RULE}\nmost accurate of the fast ones: {choice['default']} "

@@ -21,13 +21,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from qp_data import QP_FIELDS, pack
 
 from mpctrack import find_formulation, load_formulation, simulate
 from mpctrack.planners.mpc.nmpc import NMPC, NMPCOptions
 from mpctrack.problem import registry
 from mpctrack.problem.schema import PlannerSpec
 
-QP_FIELDS = ("h", "g", "a", "lbx", "ubx", "lba", "uba", "x0", "lam_x0", "lam_a0")
 _DUMP_DIR: list[str] = []  # where the next qp-record planner dumps its QPs
 
 
@@ -113,30 +113,6 @@ def load_dumps(folder: Path) -> list[dict[str, Any]]:
     return qps
 
 
-def pack(qps: list[dict[str, Any]]) -> dict[str, np.ndarray]:
-    """Arrays over the union sparsity of H and A (one pattern per configuration)."""
-    out: dict[str, np.ndarray] = {}
-    for f in ("h", "a"):
-        shape = qps[0][f][0]
-        pattern = sorted({(int(r), int(c)) for qp in qps
-                          for r, c in zip(qp[f][1], qp[f][2], strict=True)},
-                         key=lambda rc: (rc[1], rc[0]))  # column-major, as CasADi's
-        where = {rc: i for i, rc in enumerate(pattern)}
-        vals = np.zeros((len(qps), len(pattern)))
-        for k, qp in enumerate(qps):
-            if qp[f][0] != shape:
-                raise ValueError(f"QP {k}: {f} has shape {qp[f][0]}, not {shape}")
-            idx = [where[(int(r), int(c))] for r, c in zip(qp[f][1], qp[f][2], strict=True)]
-            vals[k, idx] = qp[f][3]
-        rc = np.array(pattern, int).reshape(-1, 2)
-        out[f"{f}_shape"] = np.array(shape, int)
-        out[f"{f}_rows"], out[f"{f}_cols"], out[f"{f}_vals"] = rc[:, 0], rc[:, 1], vals
-    for f in QP_FIELDS:
-        if f not in ("h", "a"):
-            out[f] = np.stack([qp[f] for qp in qps])
-    return out
-
-
 def record(src: Source, seed: int = 0, quick: bool = False) -> dict[str, np.ndarray]:
     """Run ``src``'s closed loop with the QP dump on; ``src.keep`` QPs evenly spread."""
     form = load_formulation(find_formulation(src.formulation))
@@ -168,24 +144,4 @@ def save(path: Path, arrays: dict[str, np.ndarray], src: Source) -> None:
     np.savez_compressed(path, **arrays, **{f"meta_{k}": np.array(v) for k, v in meta.items()})
 
 
-def qp_list(data: Any) -> list[dict[str, Any]]:
-    """The QPs of one saved configuration as dicts of dense/sparse pieces (numpy/scipy)."""
-    import scipy.sparse as sp
-
-    n_qp = data["g"].shape[0]
-    out = []
-    for k in range(n_qp):
-        qp: dict[str, Any] = {}
-        for f in ("h", "a"):
-            shape = tuple(int(v) for v in data[f"{f}_shape"])
-            vals = np.asarray(data[f"{f}_vals"][k], float)
-            qp[f] = sp.csc_matrix((vals, (data[f"{f}_rows"], data[f"{f}_cols"])), shape=shape)
-            qp[f"{f}_vals"] = vals  # in the pattern's (column-major) order
-        for f in QP_FIELDS:
-            if f not in ("h", "a"):
-                qp[f] = np.asarray(data[f][k], float)
-        out.append(qp)
-    return out
-
-
-__all__ = ["SOURCES", "Source", "load_dumps", "pack", "qp_list", "read_mtx", "record", "save"]
+__all__ = ["SOURCES", "Source", "load_dumps", "read_mtx", "record", "save"]
