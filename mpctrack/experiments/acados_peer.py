@@ -1,0 +1,391 @@
+"""The chapter-5 OCP in acados (issue 23 item 5): a peer for ``compare``, the benchmark and
+closed loop (planner ``acados``).
+
+The OCP is posed from the package's own sources, not a hand copy: the discrete dynamics
+are the shared model's exact arc over δT (:meth:`~mpctrack.dynamics.models.DubinsAircraft.step`,
+CasADi namespace, the mean wind when known), the stage and terminal costs are
+:meth:`~mpctrack.planners.mpc.core.MPCProblem.stage_cost` — J_i^d of eq. (5.7) from
+:mod:`mpctrack.costs.thesis` with the optimiser's smooth hinges — and the constraints are the
+formulation's:
+
+* acados stage k = 0 … N−1 holds X_k and U_k; its EXTERNAL cost is w·J^d(X_k) with the
+  per-stage parameters p_k = (w, target, NFZ slots, occluder slots): w_0 = 0 (X_0 is fixed),
+  w_k = the depth weight of target k − 1 (eq. 5.12), so Σ_k = J_p of eq. (5.11), any α;
+  the terminal stage costs X_N against target N − 1. The prediction is thus a per-stage
+  parameter;
+* |U_k| ≤ φmax (bounds), the bank-rate bound |U_k − φ_k| ≤ φ̇max·δT as a linear constraint;
+* the NFZ slots d ≥ R + ``nfz_margin`` as nonlinear constraints h(X_k, U_k) at the
+  ``nfz_substeps`` constraint points of interval k (the same points as our NMPC's, written
+  as functions of the stage's state and bank), soft with the slack cost w_s(s + s²/2) when
+  ``nfz_slack`` > 0;
+* ``nlp_solver = "rti"`` (SQP_RTI: one SQP step per decision) or ``"sqp"`` (SQP to ``tol``),
+  ``qp_solver`` PARTIAL_CONDENSING_HPIPM by default, exact Hessian convexified by
+  ``regularize`` (MIRROR: the eigenvalue reflection of our ``eigen-reflect``).
+
+Everything around the solve is :class:`~mpctrack.planners.mpc.core.MPCProblem`'s: the
+slots, the prediction, the initial guess (shifted plan or greedy seed, set as acados'
+primal guess; acados keeps its own multipliers while the shifted plan is the guess, and is
+reset otherwise), the fallbacks, the guard, the flown-model rollout and the exact J_p.
+Before use, the answer is checked (:meth:`AcadosNMPC.check`): finite, bank bounds and rate,
+the dynamics defects of acados' states, the NFZ constraints along the rollout that flies;
+a violated answer is a failure with status ``check:<what>``, fallen back from.
+
+Generated solvers are cached by a hash of the problem (the serialised CasADi functions and
+every number baked into the generated C) under the peer's directory
+(:mod:`mpctrack.experiments.acados_env`), so ``make`` runs once per structure and machine.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import hashlib
+import importlib.util
+import io
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+import casadi
+import numpy as np
+
+from mpctrack.dynamics.xp import CASADI
+from mpctrack.experiments import acados_env
+from mpctrack.planners.mpc.core import FAR, MPCOptions, MPCProblem, Step, Stored
+from mpctrack.problem.config import ConfigValueError, FormulationError, option
+from mpctrack.problem.registry import register_planner
+
+if TYPE_CHECKING:
+    from mpctrack.interfaces import Context
+
+ARGS = "<command line>"
+INF = 1e6  # m: acados has no infinite bound on h; every distance here is far below it
+BUILDS: list[str] = []  # problem keys generated and compiled by this process (tests count)
+
+
+@dataclass(frozen=True)
+class AcadosOptions(MPCOptions):
+    """Options of the acados peer (planner ``acados``): which acados solver optimises the
+    same OCP as ``nmpc`` (module docstring)."""
+
+    nlp_solver: Literal["rti", "sqp"] = option(
+        "rti: SQP_RTI, one SQP step per decision; sqp: SQP iterated to tol", default="rti")
+    qp_solver: Literal["PARTIAL_CONDENSING_HPIPM", "FULL_CONDENSING_HPIPM",
+                       "FULL_CONDENSING_QPOASES"] = option(
+        "acados' QP solver", default="PARTIAL_CONDENSING_HPIPM")
+    regularize: Literal["MIRROR", "PROJECT", "CONVEXIFY", "PROJECT_REDUC_HESS"] = option(
+        "convexification of the exact Hessian (MIRROR reflects negative eigenvalues, as "
+        "nmpc's eigen-reflect)", default="MIRROR")
+    tol: float = option("acados' NLP tolerance (stationarity, equality, inequality, "
+                        "complementarity) of sqp", gt=0, default=1e-6)
+    warm_start: bool = option(
+        "keep acados' multipliers while the shifted plan is the guess (false: reset at "
+        "every decision, a cold solve)", default=True)
+    wrapper: Literal["auto", "cython", "ctypes"] = option(
+        "acados' Python wrapper: cython (about 3x faster per step, needs Cython in the "
+        "peer's tools), ctypes; auto: cython where installed", default="auto")
+    check_bank_tol: float = option("tolerance of the bank bound and rate checks, rad", gt=0,
+                                   default=1e-6)
+    check_defect_m: float | None = option(
+        "largest dynamics defect |X_{k+1} − F(X_k, U_k)| accepted in an answer, m "
+        "(default: 1e-3 for sqp; none for rti, whose one step does not close the gaps: its "
+        "plan is flown through the model's rollout)", gt=0, default=None)
+    check_nfz_m: float = option(
+        "how far inside R + nfz_margin the rollout of an answer may go at a constraint "
+        "point before the answer counts as violated, m", ge=0, default=1.0)
+
+
+def _signature(f: casadi.Function) -> str:
+    return f.serialize()
+
+
+class AcadosNMPC(MPCProblem):
+    """The chapter-5 OCP solved by acados (module docstring); ``plan(obs)`` like ``nmpc``."""
+
+    def __init__(self, ctx: Context, opts: AcadosOptions) -> None:
+        super().__init__(ctx, opts)
+        if self.n_partners:
+            raise ConfigValueError("w_ov", "the acados peer poses one UAV (no partners' paths)")
+        self.at = acados_env.load()
+        t0 = time.perf_counter()
+        self.solver, self.key, self.built = self._make_solver()
+        self.build_s = time.perf_counter() - t0
+        self.compiled = True
+        self.np = 3 + 3 * self.Kn + 2 * self.Ko
+        self._pv = np.zeros((self.N + 1, self.np))
+        self._pv[0, 0] = 0.0
+        self._pv[1:, 0] = self.weights
+        xs, us = casadi.SX.sym("x", 4), casadi.SX.sym("u")
+        f = casadi.Function("f", [xs, us], [casadi.vertcat(*self.model.step(
+            xs[0], xs[1], xs[2], xs[3], us, self.dT, CASADI))])
+        self._fmap = f.map(self.N)
+        self._lam_sizes: list[int] | None = None
+
+    # ------------------------------------------------------------------ the OCP
+    def _expressions(self) -> dict[str, Any]:
+        """The CasADi pieces of the OCP, from the shared model and costs."""
+        Kn, Ko = self.Kn, self.Ko
+        x, u = casadi.SX.sym("x", 4), casadi.SX.sym("u", 1)
+        p = casadi.SX.sym("p", 3 + 3 * Kn + 2 * Ko)
+        w, tx, ty = p[0], p[1], p[2]
+        nfz = casadi.reshape(p[3:3 + 3 * Kn], 3, Kn)
+        occ = casadi.reshape(p[3 + 3 * Kn:], 2, Ko)
+        nxt = casadi.vertcat(*self.model.step(x[0], x[1], x[2], x[3], u[0], self.dT, CASADI))
+        cost = w * self.stage_cost(x[0], x[1], x[2], tx, ty, occ)
+        h = []
+        for px, py in self.substep_positions(x, u[0]) if Kn else []:
+            for s in range(Kn):  # d_i ≥ R_i + margin at every constraint point (as nmpc's)
+                d = casadi.sqrt((px - nfz[0, s]) ** 2 + (py - nfz[1, s]) ** 2 + 1e-6)
+                h.append(d - nfz[2, s])
+        return {"x": x, "u": u, "p": p, "f": nxt, "cost": cost,
+                "h": casadi.vertcat(*h) if h else None}
+
+    def _numbers(self) -> dict[str, Any]:
+        """Every number baked into the generated solver (part of its cache key)."""
+        o: AcadosOptions = self.opts  # type: ignore[assignment]
+        return {"N": self.N, "dT": self.dT, "bank_max": self.ac.bank_max, "rate": self.rate,
+                "margin": o.nfz_margin, "slack": o.nfz_slack if self.slack else 0.0,
+                "nlp_solver": o.nlp_solver, "qp_solver": o.qp_solver,
+                "regularize": o.regularize, "tol": o.tol, "max_iter": o.max_iter,
+                "wheel": acados_env.WHEEL_VERSION, "casadi": casadi.__version__}
+
+    def _ocp(self, e: dict[str, Any], name: str, folder: Path) -> Any:
+        at, o = self.at, self.opts
+        model = at.AcadosModel()
+        model.name = name
+        model.x, model.u, model.p = e["x"], e["u"], e["p"]
+        model.disc_dyn_expr = e["f"]
+        model.cost_expr_ext_cost = e["cost"]
+        model.cost_expr_ext_cost_e = e["cost"]
+        ocp = at.AcadosOcp()
+        ocp.model = model
+        ocp.dims.N = self.N
+        ocp.cost.cost_type = "EXTERNAL"
+        ocp.cost.cost_type_e = "EXTERNAL"
+        c = ocp.constraints
+        c.x0 = np.zeros(4)
+        c.lbu, c.ubu, c.idxbu = np.array([-self.ac.bank_max]), np.array([self.ac.bank_max]), \
+            np.array([0])
+        if self.rate is not None:  # |U_k − φ_k| ≤ φ̇max·δT
+            c.C, c.D = np.array([[0.0, 0.0, 0.0, -1.0]]), np.array([[1.0]])
+            c.lg, c.ug = np.array([-self.rate * self.dT]), np.array([self.rate * self.dT])
+        if e["h"] is not None:
+            nh = e["h"].shape[0]
+            model.con_h_expr = e["h"]
+            c.lh, c.uh = np.full(nh, o.nfz_margin), np.full(nh, INF)
+            if self.slack:  # w_s·(s + s²/2) per constraint point and zone, as nmpc's
+                c.idxsh = np.arange(nh)
+                ws = np.full(nh, o.nfz_slack)
+                ocp.cost.zl, ocp.cost.Zl, ocp.cost.zu, ocp.cost.Zu = ws, ws, ws, ws
+        ocp.parameter_values = np.zeros(e["p"].shape[0])
+        s = ocp.solver_options
+        s.tf = self.N * self.dT
+        s.integrator_type = "DISCRETE"
+        s.nlp_solver_type = "SQP_RTI" if o.nlp_solver == "rti" else "SQP"
+        s.qp_solver = o.qp_solver
+        s.hessian_approx = "EXACT"
+        s.regularize_method = o.regularize
+        s.nlp_solver_max_iter = max(o.max_iter, 1)
+        s.tol = o.tol
+        s.print_level = 0
+        ocp.code_export_directory = str(folder)
+        return ocp
+
+    def _make_solver(self) -> tuple[Any, str, bool]:
+        """The generated solver of this problem: from the cache, or generated and built
+        into it (under a file lock: concurrent runs build once)."""
+        o: AcadosOptions = self.opts  # type: ignore[assignment]
+        e = self._expressions()
+        fun = casadi.Function("ocp", [e["x"], e["u"], e["p"]],
+                              [e["f"], e["cost"]] + ([e["h"]] if e["h"] is not None else []))
+        cython = o.wrapper == "cython" or (o.wrapper == "auto" and acados_env.has_cython())
+        if o.wrapper == "cython" and not acados_env.has_cython():
+            raise ConfigValueError("wrapper", "no Cython beside the acados peer (run: mpctrack "
+                                              "peers install acados)")
+        numbers = {**self._numbers(), "cython": cython}
+        source = Path(__file__).read_text()  # how the numbers become an OCP
+        key = hashlib.sha256("\n".join([_signature(fun), json.dumps(numbers, sort_keys=True),
+                                        source]).encode()).hexdigest()
+        name = f"mpct_{key[:16]}"
+        cache = acados_env.acados_dir() / "solvers"
+        cache.mkdir(parents=True, exist_ok=True)
+        folder = cache / name
+        json_file = folder / "ocp.json"
+        done = folder / ("acados_ocp_solver_pyx.so" if cython else
+                         f"libacados_ocp_solver_{name}.so")
+        built = False
+        ocp = self._ocp(e, name, folder)
+        with open(cache / f"{name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not done.exists():
+                built = True
+                env = acados_env.build_environment()
+                old = {k: os.environ.get(k) for k in env}
+                os.environ.update(env)
+                try:
+                    with contextlib.redirect_stdout(io.StringIO()):
+                        folder.mkdir(parents=True, exist_ok=True)
+                        self.at.AcadosOcpSolver.generate(ocp, json_file=str(json_file))
+                        self.at.AcadosOcpSolver.build(str(folder), with_cython=cython,
+                                                      verbose=False)
+                finally:
+                    for k, v in old.items():
+                        if v is None:
+                            os.environ.pop(k, None)
+                        else:
+                            os.environ[k] = v
+                if not done.exists():
+                    raise RuntimeError(f"acados could not build {done.name} in {folder}")
+                BUILDS.append(key)
+        with contextlib.redirect_stdout(io.StringIO()):
+            if cython:
+                solver = self._cython_solver(folder, name)
+            else:
+                solver = self.at.AcadosOcpSolver(ocp, json_file=str(json_file), build=False,
+                                                 generate=False, verbose=False)
+        return solver, key, built
+
+    def _cython_solver(self, folder: Path, name: str) -> Any:
+        """acados' Cython wrapper of the generated solver, imported from its path (its
+        ``create_cython_solver`` imports by a path relative to the working directory)."""
+        mod_name = f"_mpctrack_acados_{name}.acados_ocp_solver_pyx"
+        spec = importlib.util.spec_from_file_location(mod_name,
+                                                      folder / "acados_ocp_solver_pyx.so")
+        if spec is None or spec.loader is None:
+            raise RuntimeError(f"cannot load acados' Cython wrapper from {folder}")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        kind = "SQP_RTI" if self.opts.nlp_solver == "rti" else "SQP"  # type: ignore[attr-defined]
+        return mod.AcadosOcpSolverCython(name, kind, self.N)
+
+    # ------------------------------------------------------------------ solving
+    def stage_params(self, step: Step) -> np.ndarray:
+        """Per-stage parameters (N+1, np): (w_k, target k − 1, NFZ slots, occluder slots)."""
+        pv = self._pv.copy()
+        tg = step.targets
+        pv[1:, 1:3] = tg
+        pv[0, 1:3] = step.state[:2] + FAR  # w_0 = 0; a target far off keeps 0·J^d finite
+        if self.Kn:
+            pv[:, 3:3 + 3 * self.Kn] = step.nfz.T.reshape(-1)
+        if self.Ko:
+            pv[:, 3 + 3 * self.Kn:] = step.occ.T.reshape(-1)
+        return pv
+
+    def check(self, state: np.ndarray, u: np.ndarray, xs: np.ndarray, step: Step) -> str | None:
+        """What is wrong with acados' answer (banks ``u`` (N,), states ``xs`` (N+1, 4)), or
+        None: finite values, |U| ≤ φmax, the rate bound, the dynamics defects (option
+        ``check_defect_m``), and the NFZ slots along the rollout of ``u`` that will fly."""
+        o: AcadosOptions = self.opts  # type: ignore[assignment]
+        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(xs))):
+            return "nan"
+        tol = o.check_bank_tol
+        if np.max(np.abs(u)) > self.ac.bank_max + tol:
+            return f"bank bound left by {np.max(np.abs(u)) - self.ac.bank_max:.3g} rad"
+        if self.rate is not None:
+            prev = np.concatenate([[state[3]], u[:-1]])
+            over = np.max(np.abs(u - prev)) - self.rate * self.dT
+            if over > tol:
+                return f"bank rate left by {over:.3g} rad"
+        lim = o.check_defect_m if o.check_defect_m is not None else (
+            1e-3 if o.nlp_solver == "sqp" else None)
+        if lim is not None:
+            nxt = np.asarray(self._fmap(xs[:-1].T, u[None]), float).T
+            gap = float(np.max(np.abs(xs[1:, :2] - nxt[:, :2])))
+            if gap > lim:
+                return f"dynamics defect {gap:.3g} m"
+        if self.Kn and np.any(step.active):
+            sub = self.sub_states(state, u)[1:, :2]
+            c = step.nfz[:, step.active]
+            d = np.sqrt((sub[:, None, 0] - c[0]) ** 2 + (sub[:, None, 1] - c[1]) ** 2)
+            short = float(np.max(c[2] + o.nfz_margin - d))
+            if short > o.check_nfz_m:
+                return f"NFZ constraint violated by {short:.3g} m"
+        return None
+
+    def _zero_duals(self) -> None:
+        """Zero multipliers (a cold start; acados' ``reset`` of this version leaves NaN in
+        the next QP's first Hessian block, measured)."""
+        s = self.solver
+        if self._lam_sizes is None:
+            self._lam_sizes = [len(np.ravel(s.get(k, "lam"))) for k in range(self.N + 1)]
+        for k in range(self.N):
+            s.set(k, "pi", np.zeros(4))
+        for k, n in enumerate(self._lam_sizes):
+            if n:
+                s.set(k, "lam", np.zeros(n))
+
+    def solve(self, step: Step) -> tuple[bool, np.ndarray, dict[str, Any], Stored | None]:
+        o: AcadosOptions = self.opts  # type: ignore[assignment]
+        s, N = self.solver, self.N
+        state = step.state
+        pv = self.stage_params(step)
+        t0, c0 = time.perf_counter(), time.thread_time()
+        if not (o.warm_start and step.init == "shift"):
+            self._zero_duals()
+        s.constraints_set(0, "lbx", state)
+        s.constraints_set(0, "ubx", state)
+        gx, gu = step.guess_x, step.guess_u
+        for k in range(N + 1):
+            s.set(k, "p", pv[k])
+            s.set(k, "x", gx[k])
+        for k in range(N):
+            s.set(k, "u", gu[k:k + 1])
+        status = int(s.solve())
+        u = np.array([float(s.get(k, "u")[0]) for k in range(N)])
+        xs = np.array([s.get(k, "x") for k in range(N + 1)], float)
+        call_ms, call_cpu_ms = 1e3 * (time.perf_counter() - t0), 1e3 * (time.thread_time() - c0)
+        iters = int(np.ravel(s.get_stats("sqp_iter"))[0])
+        ok = status == 0
+        st = "Solve_Succeeded" if ok else f"acados_status_{status}"
+        if ok:
+            why = self.check(state, u, xs, step)
+            if why is not None:
+                ok, st = False, f"check:{why}"
+        info = {"status": st, "iterations": iters, "nlp_cost": float(np.ravel(s.get_cost())[0]),
+                "qp_ms": 1e3 * float(np.sum(s.get_stats("time_qp"))),
+                "fun_ms": 1e3 * float(np.sum(s.get_stats("time_lin"))),
+                "acados_ms": 1e3 * float(np.sum(s.get_stats("time_tot"))),
+                "reg_ms": 1e3 * float(np.sum(s.get_stats("time_reg"))),
+                "call_ms": call_ms, "call_cpu_ms": call_cpu_ms}
+        return ok, u, info, Stored(0.0, u.copy())
+
+
+def _unavailable_error() -> None:
+    why = acados_env.unavailable()
+    if why:
+        raise ConfigValueError("kind", why)
+
+
+@register_planner("acados", AcadosOptions)
+def _acados(ctx: Context, opts: AcadosOptions) -> AcadosNMPC:
+    """acados (SQP_RTI or SQP, HPIPM) on the same OCP as nmpc, from the same model and costs."""
+    _unavailable_error()
+    return AcadosNMPC(ctx, opts)
+
+
+OPTIONS = tuple(f for f in AcadosOptions.__dataclass_fields__ if f not in (
+    "horizon", "step_s", "cost"))
+
+
+def make_acados_peer(iset: Any, ctx: Any, over: dict[str, Any]) -> AcadosNMPC:
+    """``acados[key=value,…]`` of ``mpctrack compare`` on instance set ``iset``: its horizon,
+    δT and costs, one constraint point per interval (as do-mpc's and rockit's), started
+    like rockit (cold: the held bank; ``greedy_init=true`` the greedy seed)."""
+    why = acados_env.unavailable()
+    if why:
+        raise FormulationError(ARGS, "--planners", why)
+    unknown = sorted(set(over) - set(OPTIONS))
+    if unknown:
+        raise FormulationError(ARGS, "--planners", f"acados: no option {unknown[0]!r}")
+    kw = {"greedy_init": False, "nfz_substeps": 1, **over}
+    try:
+        opts = AcadosOptions(horizon=iset.horizon, step_s=iset.step_s, cost=iset.cost, **kw)
+        return AcadosNMPC(ctx, opts)
+    except (ConfigValueError, TypeError) as err:
+        raise FormulationError(ARGS, "--planners", f"acados: {err}") from None
+
+
+__all__ = ["AcadosNMPC", "AcadosOptions", "make_acados_peer"]
