@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import verdict_samples as vs
 
+from mpctrack.reproduce import ch4
 from mpctrack.reproduce.spec import tables
 from mpctrack.reproduce.stats import HOLDS, REVERSED, UNCLEAR, Verdict
 
@@ -30,9 +31,26 @@ T41_FINDINGS = ((0, "best", SPIRAL, COLS[0]), (1, "best", SPIRAL, COLS[1]),
                 (4, "worst", AIM, COLS[1]), (5, "worst", AIM, COLS[2]))
 
 
+def _fresh41(k: int):
+    """Table 4.1's check ``k`` built afresh from its finding (a mutation test must reach
+    the factory, which the table calls once at import)."""
+    _, kind, row, col = T41_FINDINGS[k]
+    return (ch4.best_at if kind == "best" else ch4.worst_at)(row, col)
+
+
+def _fresh42(k: int):
+    return (ch4.decreasing, ch4.below_one_collapses)[k % 2](T42.rows[k // 2])
+
+
 def test_every_table_4_1_and_4_2_finding_has_a_case() -> None:
     assert len(T41.checks) == len(T41_FINDINGS)
     assert len(T42.checks) == 2 * len(T42.rows)
+    rng = np.random.default_rng(4)
+    for spec, fresh in ((T41, _fresh41), (T42, _fresh42)):
+        noise = {key: rng.normal(0.0, 0.05, vs.SEEDS) for key in spec.cells}
+        s = vs.samples(spec, lambda key, seed, noise=noise: {VIS: 0.5 + noise[key][seed]})
+        for k, check in enumerate(spec.checks):
+            assert check(s) == fresh(k)(s), (spec.name, k)
 
 
 def _t41(k: int, col: str, offsets: dict[str, float | np.ndarray]) -> tuple[str, Verdict]:
@@ -44,7 +62,7 @@ def _t41(k: int, col: str, offsets: dict[str, float | np.ndarray]) -> tuple[str,
             off = offsets[key[0]]
             v += float(off[s]) if isinstance(off, np.ndarray) else float(off)
         return {VIS: v}
-    statement, verdict = T41.checks[k](vs.samples(T41, value))
+    statement, verdict = _fresh41(k)(vs.samples(T41, value))
     assert isinstance(verdict, Verdict)
     return statement, verdict
 
@@ -136,7 +154,7 @@ def _t42(k: int, levels: dict[str, float | np.ndarray], row: str | None = None
             off = levels.get(mine[_run_of(key)], 1.0)
             v += float(off[s]) if isinstance(off, np.ndarray) else float(off)
         return {VIS: v}
-    statement, verdict = T42.checks[k](vs.samples(T42, value))
+    statement, verdict = _fresh42(k)(vs.samples(T42, value))
     assert isinstance(verdict, Verdict)
     return statement, verdict
 
@@ -194,7 +212,7 @@ def _collapse(k: int, noisy: np.ndarray | float) -> tuple[str, Verdict]:
         elif _run_of(key) == _run_of((row, "0.4")):
             v = 0.75 * clean + (float(noisy[s]) if isinstance(noisy, np.ndarray) else noisy)
         return {VIS: v}
-    statement, verdict = T42.checks[k](vs.samples(T42, value))
+    statement, verdict = _fresh42(k)(vs.samples(T42, value))
     assert isinstance(verdict, Verdict)
     return statement, verdict
 

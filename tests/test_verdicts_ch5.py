@@ -25,33 +25,39 @@ T55 = ("1 UAV", "2 UAVs (UAV2: Random)", "2 UAVs (UAV2: Hierarchical)")
 
 def _orderings():
     """(table, check index, cell that must be LOWER for the claim, cell it is compared
-    with, metric, expected statement given the two means)."""
+    with, metric, expected statement given the two means, the check built afresh)."""
     cases = []
     for name in ("table-5.1", "table-5.2", "table-5.3"):
         rows = (PRED, NONE, OFF_PRED, OFF_NONE) if name == "table-5.1" else (PRED, NONE)
         k = 0
         for r in rows:
             cases.append((name, k, (r, "A*"), (r, "Greedy"), VIS_IS,
-                          lambda a, b, r=r: f"A* below Greedy, {r} ({a:.2f} vs {b:.2f})"))
+                          lambda a, b, r=r: f"A* below Greedy, {r} ({a:.2f} vs {b:.2f})",
+                          lambda r=r: ch5._astar_beats_greedy(r)))
             k += 1
         for c in COLUMNS:
             cases.append((name, k, (PRED, c), (NONE, c), VIS_IS,
                           lambda a, b, c=c: f"{c}: prediction helps ({PRED} {a:.2f} < {NONE} "
-                                            f"{b:.2f})"))
+                                            f"{b:.2f})",
+                          lambda c=c: ch5._prediction_helps(PRED, NONE, c)))
             k += 1
         if name == "table-5.1":
             for c in ("Greedy", "A*"):  # the thesis's off-road reversal
                 cases.append((name, k, (OFF_NONE, c), (OFF_PRED, c), VIS_IS,
                               lambda a, b, c=c: f"{c}, off-road: no prediction beats "
-                                                f"prediction (thesis; {a:.2f} vs {b:.2f})"))
+                                                f"prediction (thesis; {a:.2f} vs {b:.2f})",
+                              lambda c=c: ch5._prediction_helps(OFF_PRED, OFF_NONE, c,
+                                                                better=False)))
                 k += 1
     cases.append(("prelim-5.5", 0, (PRELIM_ROW, "A*"), (PRELIM_ROW, "Greedy"), VIS_IS,
-                  lambda a, b: f"A* below Greedy, {PRELIM_ROW} ({a:.2f} vs {b:.2f})"))
+                  lambda a, b: f"A* below Greedy, {PRELIM_ROW} ({a:.2f} vs {b:.2f})",
+                  lambda: ch5._astar_beats_greedy(PRELIM_ROW)))
     row = "Vis Loss (sec)"
     for k, (x, y) in enumerate(((T55[2], T55[1]), (T55[1], T55[0]), (T55[2], T55[0]))):
         cases.append(("table-5.5", k, (row, x), (row, y), "vis_loss_s",
                       lambda a, b, x=x, y=y: f"{x} loses the target for less time than {y} "
-                                             f"({a:.1f} s vs {b:.1f} s)"))
+                                             f"({a:.1f} s vs {b:.1f} s)",
+                      lambda x=x, y=y: ch5._less_loss(x, y)))
     return cases
 
 
@@ -68,38 +74,50 @@ def _level(seed: int) -> float:
     return 150.0 + 7.0 * seed
 
 
-def _run(name: str, k: int, metric: str, moves: dict) -> tuple[str, Verdict]:
+def _run(name: str, make, metric: str, moves: dict) -> tuple[str, Verdict]:
+    """The check built afresh by ``make`` (so that a mutation test reaches the factory)
+    on runs of table ``name``."""
     spec = tables()[name]
-    statement, verdict = spec.checks[k](vs.samples(spec, vs.shifted(metric, moves,
-                                                                    level=_level)))
+    statement, verdict = make()(vs.samples(spec, vs.shifted(metric, moves, level=_level)))
     assert isinstance(verdict, Verdict)
     return statement, verdict
 
 
-@pytest.mark.parametrize("name,k,low,other,metric,text", ORDERINGS, ids=IDS)
+@pytest.mark.parametrize("name,k,low,other,metric,text,make", ORDERINGS, ids=IDS)
+def test_the_table_runs_the_check_its_finding_names(name, k, low, other, metric, text,
+                                                    make) -> None:
+    """The registered check and the one built afresh agree on random runs."""
+    spec = tables()[name]
+    rng = np.random.default_rng(k)
+    noise = {key: rng.normal(0.0, 3.0, vs.SEEDS) for key in spec.cells}
+    s = vs.samples(spec, lambda key, seed: {metric: 150.0 + noise[key][seed]})
+    assert spec.checks[k](s) == make()(s)
+
+
+@pytest.mark.parametrize("name,k,low,other,metric,text,make", ORDERINGS, ids=IDS)
 def test_an_ordering_holds_just_below_alpha_and_is_reversed_the_other_way(
-        name, k, low, other, metric, text) -> None:
+        name, k, low, other, metric, text, make) -> None:
     d = vs.diffs(vs.JUST_BELOW)
-    statement, v = _run(name, k, metric, {low: -d})
+    statement, v = _run(name, make, metric, {low: -d})
     assert v.symbol == HOLDS and v.n == vs.SEEDS
     assert v.p == pytest.approx(vs.JUST_BELOW, rel=1e-6)
     assert v.diff == pytest.approx(float(d.mean()), rel=1e-9)
     lo_mean = float(np.mean([150.0 + 7.0 * s for s in range(vs.SEEDS)]))
     assert statement == text(lo_mean - float(d.mean()), lo_mean)
-    _, v = _run(name, k, metric, {low: +d})
+    _, v = _run(name, make, metric, {low: +d})
     assert v.symbol == REVERSED and v.diff == pytest.approx(-float(d.mean()), rel=1e-9)
     # the same, moving the other cell: the claim is about the difference
-    _, v = _run(name, k, metric, {other: +d})
+    _, v = _run(name, make, metric, {other: +d})
     assert v.symbol == HOLDS
 
 
-@pytest.mark.parametrize("name,k,low,other,metric,text", ORDERINGS, ids=IDS)
+@pytest.mark.parametrize("name,k,low,other,metric,text,make", ORDERINGS, ids=IDS)
 def test_an_ordering_just_above_alpha_is_not_significant(name, k, low, other, metric,
-                                                         text) -> None:
+                                                         text, make) -> None:
     d = vs.diffs(vs.JUST_ABOVE)
-    _, v = _run(name, k, metric, {low: -d})
+    _, v = _run(name, make, metric, {low: -d})
     assert v.symbol == UNCLEAR and v.p == pytest.approx(vs.JUST_ABOVE, rel=1e-6)
-    _, v = _run(name, k, metric, {low: +d})
+    _, v = _run(name, make, metric, {low: +d})
     assert v.symbol == UNCLEAR
 
 
@@ -121,12 +139,33 @@ def _benefit_samples(col: str, benefit: dict[str, np.ndarray]):
     return vs.samples(T54, value)
 
 
+def _make54(k: int):
+    """Table 5.4's check ``k``, built afresh."""
+    return (ch5._benefit_complex_over_simple("Greedy"), ch5._benefit_complex_over_simple("A*"),
+            ch5._benefit_grows("A*"))[k]
+
+
 def _t54(k: int, col: str, benefit: dict[str, np.ndarray]) -> tuple[str, Verdict]:
-    return T54.checks[k](_benefit_samples(col, benefit))
+    return _make54(k)(_benefit_samples(col, benefit))
 
 
 def test_table_5_4_has_the_three_benefit_findings() -> None:
     assert len(T54.checks) == 3
+    rng = np.random.default_rng(54)
+    for k in range(3):
+        for col in ("Greedy", "A*"):
+            b = {w: rng.normal(5.0, 3.0, vs.SEEDS) for w in WORLDS}
+            assert T54.checks[k](_benefit_samples(col, b)) == _t54(k, col, b)
+
+
+def test_road_checks_are_the_orderings_of_each_row_then_of_each_column() -> None:
+    spec = tables()["table-5.2"]
+    rng = np.random.default_rng(52)
+    noise = {key: rng.normal(0.0, 3.0, vs.SEEDS) for key in spec.cells}
+    s = vs.samples(spec, lambda key, seed: {VIS_IS: 150.0 + noise[key][seed]})
+    fresh = ch5._road_checks((PRED, NONE))
+    assert len(fresh) == 2 + len(COLUMNS)
+    assert [c(s) for c in fresh] == [c(s) for c in spec.checks]
 
 
 @pytest.mark.parametrize("k,col", [(0, "Greedy"), (1, "A*")])

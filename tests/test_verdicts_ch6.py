@@ -13,6 +13,7 @@ import pytest
 import verdict_samples as vs
 from scipy import stats
 
+from mpctrack.reproduce import ch6
 from mpctrack.reproduce.spec import Samples, tables
 from mpctrack.reproduce.stats import HOLDS, REVERSED, UNCLEAR, Verdict
 
@@ -28,10 +29,36 @@ GUARD_AMONG = ("Local minimax", "Utility max", "Nash", "Minimax", "Nash (mixed)"
 TEAM_ROW, ONE = "four occluders", "One pursuer (utility max)"
 
 
+def _fresh(name: str, k: int):
+    """Check ``k`` of table ``name`` built afresh from its finding (the tables call the
+    factories once, at import: a mutation test must reach them)."""
+    if name == "table-6.4":
+        cols = ("Cooperative Nash", "Hierarchical utility max")
+        return ch6._fewer_losses(cols[k]) if k < 2 else ch6._pareto_lower
+    row, best = SINGLE[name]
+    rows = (row, VARIANT)
+    if k < 2 * len(RULES):
+        return ch6._above_random(rows[k // len(RULES)], RULES[k % len(RULES)])
+    if k < 2 * len(RULES) + 2:
+        return ch6._best(rows[k - 2 * len(RULES)], best, RULES)
+    return ch6._beats(row, GUARD, "Nash", 0.98, GUARD_AMONG)[k - 2 * len(RULES) - 2]
+
+
+@pytest.mark.parametrize("name", [*sorted(SINGLE), "table-6.4"])
+def test_the_tables_run_the_checks_their_findings_name(name: str) -> None:
+    spec = tables()[name]
+    rng = np.random.default_rng(6)
+    noise = {key: rng.normal(0.0, 0.05, vs.SEEDS) for key in spec.cells}
+    s = vs.samples(spec, lambda key, seed: {VIS: 0.5 + noise[key][seed],
+                                            LOSS: 30.0 + 100 * noise[key][seed]})
+    for k, check in enumerate(spec.checks):
+        assert check(s) == _fresh(name, k)(s), k
+
+
 def _verdict(name: str, k: int, moves: dict, metric: str = VIS,
              level=vs.base) -> tuple[str, Verdict]:
     spec = tables()[name]
-    statement, v = spec.checks[k](vs.samples(spec, vs.shifted(metric, moves, level=level)))
+    statement, v = _fresh(name, k)(vs.samples(spec, vs.shifted(metric, moves, level=level)))
     assert isinstance(v, Verdict)
     return statement, v
 

@@ -34,40 +34,52 @@ def test_the_wind_tables_have_these_findings() -> None:
     assert len(ROB.checks) == 5 and len(FT.checks) == 5
 
 
-def _verdict(name: str, k: int, moves: dict) -> tuple[str, Verdict]:
+def _verdict(name: str, check, moves: dict) -> tuple[str, Verdict]:
     spec = tables()[name]
-    text, v = spec.checks[k](vs.samples(spec, vs.shifted(VIS, moves, {"nfz_incursions": 0.0})))
+    text, v = check(vs.samples(spec, vs.shifted(VIS, moves, {"nfz_incursions": 0.0})))
     assert isinstance(v, Verdict)
     return text, v
 
 
 @pytest.mark.parametrize("name,k,row,calm,harsh", COSTS)
 def test_a_harsher_condition_at_the_threshold(name, k, row, calm, harsh) -> None:
+    spec = tables()[name]
+    check = rb.costs_visibility(row, calm, harsh)  # built afresh: the factory is reached
+    rng = np.random.default_rng(k)
+    noise = {key: rng.normal(0.0, 0.05, vs.SEEDS) for key in spec.cells}
+    s = vs.samples(spec, lambda key, seed: {VIS: 0.5 + noise[key][seed]})
+    assert spec.checks[k](s) == check(s)  # the table's finding is this one
     d = vs.diffs(vs.JUST_BELOW)
-    text, v = _verdict(name, k, {(row, harsh): -d})
+    text, v = _verdict(name, check, {(row, harsh): -d})
     assert v.symbol == HOLDS and v.p == pytest.approx(vs.JUST_BELOW, rel=1e-6)
     m = float(np.mean([vs.base(s) for s in range(vs.SEEDS)]))
     assert text == (f"{row}: {harsh} costs visibility against {calm} "
                     f"({m - d.mean():.1%} vs {m:.1%})")
-    _, v = _verdict(name, k, {(row, harsh): -vs.diffs(vs.JUST_ABOVE)})
+    _, v = _verdict(name, check, {(row, harsh): -vs.diffs(vs.JUST_ABOVE)})
     assert v.symbol == UNCLEAR and v.p == pytest.approx(vs.JUST_ABOVE, rel=1e-6)
-    _, v = _verdict(name, k, {(row, calm): -d})
+    _, v = _verdict(name, check, {(row, calm): -d})
     assert v.symbol == REVERSED
 
 
 @pytest.mark.parametrize("name,k,aware,unaware,col", KNOWING)
 def test_knowing_the_wind_at_the_threshold(name, k, aware, unaware, col) -> None:
+    spec = tables()[name]
+    check = rb.knowing_helps(aware, unaware, col)
+    rng = np.random.default_rng(k)
+    noise = {key: rng.normal(0.0, 0.05, vs.SEEDS) for key in spec.cells}
+    s = vs.samples(spec, lambda key, seed: {VIS: 0.5 + noise[key][seed]})
+    assert spec.checks[k](s) == check(s)
     d = vs.diffs(vs.JUST_BELOW)
-    text, v = _verdict(name, k, {(aware, col): d})
+    text, v = _verdict(name, check, {(aware, col): d})
     assert v.symbol == HOLDS and v.p == pytest.approx(vs.JUST_BELOW, rel=1e-6)
     m = float(np.mean([vs.base(s) for s in range(vs.SEEDS)]))
     assert text == f"at {col}, {aware} sees more than {unaware} ({m + d.mean():.1%} vs {m:.1%})"
-    _, v = _verdict(name, k, {(aware, col): vs.diffs(vs.JUST_ABOVE)})
+    _, v = _verdict(name, check, {(aware, col): vs.diffs(vs.JUST_ABOVE)})
     assert v.symbol == UNCLEAR and v.p == pytest.approx(vs.JUST_ABOVE, rel=1e-6)
-    _, v = _verdict(name, k, {(unaware, col): d})
+    _, v = _verdict(name, check, {(unaware, col): d})
     assert v.symbol == REVERSED
     other = "3 m/s"  # the claim is about its own column
-    _, v = _verdict(name, k, {(aware, other): d})
+    _, v = _verdict(name, check, {(aware, other): d})
     assert v.symbol == UNCLEAR
 
 
