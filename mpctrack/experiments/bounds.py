@@ -37,6 +37,24 @@ distance as √(d² + 10⁻¹²), a monotone map, applied to the bounds too. Eac
 widened by 10⁻⁹ m + 10⁻¹² relative against rounding. A sum of per-stage minima never
 exceeds the minimum of the sum, so LB(box) = Σ_k w_k·LB_k(box) ≤ min over the box of J_p.
 
+Second-order bound (what makes the bounds meet: the sum of per-stage minima above loses
+to first order in the box width). Let c be the box centre, Δ = ω − c, |Δ_j| ≤ r_j. (i) Every
+term is a convex function φ_t of one distance d_t (the floor moved into a constant:
+√(d² + f²) ∈ [d, d + f], so J_e + w_track·|d − d*| ≥ a piecewise-linear convex φ minus
+(w_e + w_track)·f, and max(R − √(d²/c1² + f²), 0)² ≥ max(R − d/c1 − f, 0)², convex), so
+φ_t(d) ≥ φ_t(d1) + s_t·(d − d1) for any d1 and s_t ∈ ∂φ_t(d1): the tangent at the centre's
+distance, or, when a kink of the target term lies inside the box's distance interval, the
+kink with any s_t of its subdifferential (chosen by coordinate ascent; every choice is
+valid). (ii) d_t(ω) = d_t(c) + ∇d_t(c)·Δ + e_t with |e_t| ≤ ½(R_k²/d_min + M_k): along the
+segment c → ω, d'' = (|p'|² − (u·p')²)/d + u·p'', |p'| ≤ R_k (the Lipschitz radius),
+|p''| ≤ M_k = v·∫_0^{kδT}(Σ_j τ_j(s) r_j)² ds (p is v∫e^{iψ}, ψ linear in ω, τ_j(s) the time
+spent in step j by time s; closed form per step), and d ≥ d_min > 0 on the box (terms with
+d_min = 0 keep the interval bound). ∇d(c) = u·∂p/∂ω with ∂p_k/∂ω_j = i·v·∫_0^{kδT}
+e^{iψ(s)} τ_j(s) ds, by 8-point Gauss–Legendre on each step (exact to ~1e-16 here). Hence
+J_p ≥ Σ_t w_t[φ_t(d1) + s_t(d_t(c) − d1)] − Σ_j |Σ_t w_t s_t ∂_j d_t| r_j − Σ_t w_t|s_t||e_t|
+over the whole box; near a (KKT) optimum the middle sum vanishes and the loss is O(r²).
+The box's bound is the larger of the two.
+
 Search. Boxes are split in two at the turn rate j of largest (half-width × Lipschitz
 sensitivity Σ_{k>j} w_k(k − j − ½)); the box of least LB is refined first; a box whose LB is
 not below the incumbent U (the least J_p known) cannot hold a better plan. The optimum is
@@ -57,9 +75,10 @@ import numpy as np
 from mpctrack.costs.thesis import DIST_FLOOR
 from mpctrack.dynamics.models import arc_step, turn_rate
 
-BOUND_BOXES = 4000  # default budget of box evaluations per instance
-BOUND_TOL = 0.005  # default stopping tolerance of the branch-and-bound (half of 1 %)
+BOUND_BOXES = 20000  # default budget of box evaluations per instance
+BOUND_TOL = 0.01  # default stopping tolerance of the branch-and-bound (that of certified)
 SAFE_ABS, SAFE_REL = 1e-9, 1e-12  # widening of every distance bound against rounding
+GL_X, GL_W = np.polynomial.legendre.leggauss(8)  # exact for σ·e^{iωσ} to ~1e-16 (|ω·δT| < 2)
 
 
 @dataclass(frozen=True)
@@ -164,26 +183,138 @@ class BoundProblem:
                                         + np.maximum(lam_lo ** 2, lam_hi ** 2)))
         dmin = np.maximum(dmin * (1 - SAFE_REL) - SAFE_ABS, 0.0)
         dmax = dmax * (1 + SAFE_REL) + SAFE_ABS
-        return self._stage_lb(dmin, dmax) @ self.w, oc
+        terms = self._term_lb(dmin, dmax)  # (B, K, M)
+        lb = terms.sum(-1) @ self.w
+        lin = self._linear_lb(oc, r, rad, diff, dc, dmin, dmax, terms)
+        return np.maximum(lb, lin), oc
 
-    def _stage_lb(self, dmin: np.ndarray, dmax: np.ndarray) -> np.ndarray:
-        """Per-stage lower bounds (B, K) from distance intervals to the anchors."""
+    def _linear_lb(self, oc: np.ndarray, r: np.ndarray, rad: np.ndarray, diff: np.ndarray,
+                   dc: np.ndarray, dmin: np.ndarray, dmax: np.ndarray, terms: np.ndarray
+                   ) -> np.ndarray:
+        """The second-order bound of the module docstring (Taylor + supporting lines)."""
+        v, dt, c, f = self.v, self.dt, self.c, DIST_FLOOR
+        nb = len(oc)
+        zero = np.zeros((nb, 1))
+        psi = self.state[2] + dt * np.concatenate([zero, np.cumsum(oc, 1)[:, :-1]], 1)
+        sig, wq = 0.5 * dt * (GL_X + 1.0), 0.5 * dt * GL_W
+        e = np.exp(1j * (psi[..., None] + oc[..., None] * sig))  # (B, J, Q)
+        e0, e1 = e @ wq, e @ (wq * sig)  # ∫ e^{iψ}, ∫ σ e^{iψ} over each step
+        cs = np.cumsum(e0, 1)
+        dp = 1j * v * (e1[:, None, :] + dt * (cs[:, :, None] - cs[:, None, :]))  # (B, K, J)
+        dp = np.where(self.lip[None] > 0, dp, 0.0)
+        u = diff / np.maximum(dc, 1e-300)[..., None]  # (B, K, M, 2)
+        grad = (u[..., 0, None] * dp.real[:, :, None, :]
+                + u[..., 1, None] * dp.imag[:, :, None, :])  # (B, K, M, J) ∂d/∂ω at centre
+        acc = dt * np.concatenate([zero, np.cumsum(r, 1)[:, :-1]], 1)
+        curv = v * np.cumsum(acc * acc * dt + acc * r * dt ** 2 + r * r * dt ** 3 / 3.0, 1)
+        with np.errstate(divide="ignore"):
+            rem = np.where(dmin > 0, 0.5 * (rad[..., None] ** 2 / np.where(dmin > 0, dmin, 1.0)
+                                            + curv[..., None]), np.inf)  # (B, K, M)
+        rem = rem * (1 + 1e-9) + SAFE_ABS
+        # supporting lines of the convex minorants: const + s·(d − d0) (obstacles: tangent)
+        const, slope = terms.copy(), np.zeros_like(terms)
+        k_o, k_s = slice(1, 1 + self.n_nfz), slice(1 + self.n_nfz, None)
+        if self.n_nfz:
+            pen = np.maximum(self.r_cr + self.nfz_r - dc[..., k_o] - f, 0.0)
+            const[..., k_o], slope[..., k_o] = c.w_o * pen * pen, -2.0 * c.w_o * pen
+        if self.n_occ:
+            pen = np.maximum(c.r_sh - dc[..., k_s] / c.c1 - f, 0.0)
+            const[..., k_s], slope[..., k_s] = c.w_sh * pen * pen, -2.0 * c.w_sh / c.c1 * pen
+        # the target's piecewise-linear convex term: a kink inside [d_min, d_max] gives a
+        # free slope in its subdifferential, else the slope of the piece holding d0
+        d0, dl, dh = dc[..., 0], dmin[..., 0], dmax[..., 0]
+        kinks = [c.r_min, c.r_max - c.eps] + ([c.track_distance] if c.w_track > 0 else [])
+        k_at = np.full(d0.shape, np.nan)
+        for kv in kinks:
+            inside = (dl <= kv) & (kv <= dh)
+            better = inside & (np.isnan(k_at) | (np.abs(kv - d0) < np.abs(k_at - d0)))
+            k_at = np.where(better, kv, k_at)
+        free = ~np.isnan(k_at)
+        d1 = np.where(free, k_at, d0)
+        s_lo = np.where(free, self._slope(d1 - 1e-6), self._slope(d0))
+        s_hi = np.where(free, self._slope(d1 + 1e-6), s_lo)
+        const[..., 0] = self._piece(d1)
+        slope[..., 0] = np.where(free, np.clip(self._slope(d0), s_lo, s_hi), s_lo)
+        bad = ~np.isfinite(rem)  # no Taylor bound (anchor within reach): interval term only
+        const = np.where(bad, terms, const)
+        slope = np.where(bad, 0.0, slope)
+        free = free & ~bad[..., 0]
+        rem = np.where(bad, 0.0, rem)
+        w = self.w[None, :, None]
+        off = d0 - d1  # the target's const uses d1: s·(d0 − d1) is added per s
+        # fixed parts (obstacle terms and non-free target terms)
+        fix = np.ones_like(terms, bool)
+        fix[..., 0] = ~free
+        cfix = np.sum(np.where(fix, w * const, 0.0), (1, 2))
+        gfix = np.einsum("bkm,bkmj->bj", np.where(fix, w * slope, 0.0), grad)
+        pfix = np.sum(np.where(fix, w * np.abs(slope) * rem, 0.0), (1, 2))
+        wk = self.w[None]
+        g0, e0k = grad[..., 0, :], rem[..., 0]  # (B, K, J), (B, K)
+        sf = np.where(free, slope[..., 0], 0.0)
+        base = np.sum(np.where(free, wk * const[..., 0], 0.0), 1)
+
+        def value(s: np.ndarray) -> np.ndarray:
+            g = gfix + np.einsum("bk,bkj->bj", wk * s, g0)
+            return (cfix + base + np.sum(wk * s * off, 1) - np.sum(np.abs(g) * r, 1) - pfix
+                    - np.sum(wk * np.abs(s) * e0k, 1))
+
+        for _ in range(2):  # coordinate ascent over the free slopes (any choice is valid)
+            for k in range(self.n):
+                if not free[:, k].any():
+                    continue
+                g_rest = gfix + np.einsum("bk,bkj->bj", wk * sf, g0) - (
+                    self.w[k] * sf[:, k, None] * g0[:, k])
+                den = self.w[k] * g0[:, k]  # (B, J)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    roots = np.where(den != 0, -g_rest / den, 0.0)
+                cand = np.concatenate([s_lo[:, k, None], s_hi[:, k, None], np.zeros((nb, 1)),
+                                       roots], 1)
+                cand = np.clip(cand, s_lo[:, k, None], s_hi[:, k, None])
+                val = (self.w[k] * cand * off[:, k, None]
+                       - np.sum(np.abs(g_rest[:, None, :] + cand[..., None] * den[:, None, :])
+                                * r[:, None, :], 2)
+                       - self.w[k] * np.abs(cand) * e0k[:, k, None])
+                pick = cand[np.arange(nb), np.argmax(val, 1)]
+                sf[:, k] = np.where(free[:, k], pick, sf[:, k])
+        return value(sf)
+
+    def _piece(self, d: np.ndarray) -> np.ndarray:
+        """The target term's convex minorant in the exact distance: w_e·max(d − R_max + ε,
+        R_min − d, 0) + w_track·|d − d*| − (w_e + w_track)·10⁻⁶ (the distance floor)."""
+        c = self.c
+        out = c.w_e * np.maximum(np.maximum(d - c.r_max + c.eps, c.r_min - d), 0.0)
+        if c.w_track > 0:
+            out = out + c.w_track * np.abs(d - c.track_distance)
+        return out - (c.w_e + c.w_track) * DIST_FLOOR
+
+    def _slope(self, d: np.ndarray) -> np.ndarray:
+        c = self.c
+        s = c.w_e * (np.where(d > c.r_max - c.eps, 1.0, 0.0) - np.where(d < c.r_min, 1.0, 0.0))
+        if c.w_track > 0:
+            s = s + c.w_track * np.sign(d - c.track_distance)
+        return s
+
+    def _term_lb(self, dmin: np.ndarray, dmax: np.ndarray) -> np.ndarray:
+        """Per-term lower bounds (B, K, M) from distance intervals to the anchors (M: the
+        target's range and tracking terms, then each NFZ, then each shadow)."""
         c, f2 = self.c, DIST_FLOOR * DIST_FLOOR
+        out = np.zeros(dmin.shape)
         dl, dh = np.sqrt(dmin[..., 0] ** 2 + f2), np.sqrt(dmax[..., 0] ** 2 + f2)
         lb = c.w_e * np.maximum(np.maximum(dl - c.r_max + c.eps, 0.0),
                                 np.maximum(c.r_min - dh, 0.0))
         if c.w_track > 0:
             ds = c.track_distance
             lb = lb + c.w_track * np.maximum(np.maximum(dl - ds, ds - dh), 0.0)
+        out[..., 0] = lb
         if self.n_nfz:
             dn = np.sqrt(dmax[..., 1:1 + self.n_nfz] ** 2 + f2)
             pen = np.maximum(self.r_cr + self.nfz_r - dn, 0.0)
-            lb = lb + c.w_o * np.sum(pen * pen, -1)
+            out[..., 1:1 + self.n_nfz] = c.w_o * pen * pen
         if self.n_occ:
             dsh = np.sqrt((dmax[..., 1 + self.n_nfz:] / c.c1) ** 2 + f2)
             pen = np.maximum(c.r_sh - dsh, 0.0)
-            lb = lb + c.w_sh * np.sum(pen * pen, -1)
-        return lb  # J_f ≥ 0 and the user terms (none in instance sets) ≥ 0
+            out[..., 1 + self.n_nfz:] = c.w_sh * pen * pen
+        return out  # J_f ≥ 0 and the user terms (none in instance sets) ≥ 0
 
     def banks_of(self, om: np.ndarray) -> np.ndarray:
         """Banks of turn rates ω: φ = atan(−ω·v/g) (eq. 2.3 inverted)."""

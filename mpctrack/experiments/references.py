@@ -11,7 +11,8 @@ J_p (eq. 5.7, 5.11–5.12) of
   best, from A*'s best, from constant banks and from seeded random sequences
   (:func:`_multistart`); every answer is checked — finite, within ±φmax, rolled out on the
   exact arcs, NFZ-clear — and re-costed here, never taken from the solver;
-* the centres of the branch-and-bound boxes below (exact bank sequences, re-costed).
+* the centres of the branch-and-bound boxes below (exact bank sequences, re-costed), the
+  best of them polished by IPOPT when it improved on the above.
 
 ``mpctrack compare`` then also takes every solver's own plan (compare_report.gaps).
 
@@ -252,6 +253,10 @@ def reference(iset: InstanceSet, opts: Any) -> list[dict[str, Any]]:
         res = lower_bound(BoundProblem(ev, i), ref, shift, tol, max_boxes)
         if res.ub < ref:
             ref, method = res.ub, "bnb-centre"
+            polished = (_multistart(nlp, iset, ev, i, [res.banks], 1)
+                        if nlp is not None and res.banks is not None else None)
+            if polished is not None and polished[0] < ref:
+                ref, method = polished[0], "bnb-centre+nlp"
         rec.update(ref=ref, ref_method=method, lower_bound=res.lb, lb_method=(
             f"bnb({res.status}, {res.boxes} boxes)"), bound_ms=(time.perf_counter() - t0) * 1e3,
             certified=certify(ref, res.lb, shift), certify_tol=CERTIFY_TOL)
