@@ -18,7 +18,12 @@ from mpctrack.experiments.compare import compare
 from mpctrack.interfaces import Context, Decision, Observation, Planner
 from mpctrack.problem.config import FormulationError, option
 from mpctrack.problem.load import find_formulation
-from mpctrack.problem.registry import register_planner, register_target
+from mpctrack.problem.registry import (
+    register_cost_term,
+    register_planner,
+    register_predictor,
+    register_target,
+)
 from mpctrack.problem.schema import Formulation
 from mpctrack.sim.build import formulation_from_dict, load_formulation, loads_formulation
 from mpctrack.sim.loop import RunResult, simulate
@@ -39,7 +44,9 @@ __all__ = [
     "load_formulation",
     "loads_formulation",
     "option",
+    "register_cost_term",
     "register_planner",
+    "register_predictor",
     "register_target",
     "results",
     "simulate",

@@ -28,6 +28,18 @@ class UsageError(Exception):
 
     def __init__(self, field: str, reason: str) -> None:
         super().__init__(f"{ARGS}: {field}: {reason}")
+        self.field, self.reason = field, reason
+
+    def __reduce__(self) -> tuple[Any, tuple[str, str]]:  # picklable across workers
+        return type(self), (self.field, self.reason)
+
+
+def overridden(form: Any, changes: dict[str, Any]) -> Any:
+    """``form.override(changes)`` with its errors blamed on ``--set KEY``, not on the file."""
+    try:
+        return form.override(changes)
+    except FormulationError as err:
+        raise UsageError(f"--set {err.field}", err.reason) from None
 
 
 class Parser(argparse.ArgumentParser):
@@ -170,7 +182,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     form = load_formulation(find_formulation(args.formulation))
     changes = parse_sets(args.sets)
     if changes:
-        form = with_world(form.override(changes))
+        form = with_world(overridden(form, changes))
     spec = planner_spec(form, args.planner)
     if args.duration is not None:
         form = form.with_duration(args.duration)
@@ -223,7 +235,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         base = load_formulation(path)
         names = [n for n in split_top(args.planners) if n] if args.planners else [base.planner]
         for changes in variants:
-            form = with_world(base.override(changes)) if changes else base  # validate now
+            form = with_world(overridden(base, changes)) if changes else base  # validate now
             for planner in names:
                 planner_spec(form, planner.strip())  # validate before any output
                 log_dir = str(Path(args.out)) if args.save_logs else None
@@ -337,6 +349,8 @@ def planner_spec(form: Any, name: str | None) -> Any:
     except FormulationError as err:
         from mpctrack.problem import registry
 
+        if name in registry.planners():  # a kind with several tuned variants: name one
+            raise UsageError("--planner", err.reason) from None
         known = sorted({*form.planners, *registry.planners()})
         near = difflib.get_close_matches(name, known, n=1)
         hint = f"; did you mean {near[0]!r}?" if near else ""

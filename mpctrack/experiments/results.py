@@ -118,10 +118,16 @@ def load(path: str | Path) -> pd.DataFrame:
     in file order: the record's fields (``formulation``, ``planner``, ``seed``,
     ``duration_s``, ``formulation_hash``, ``key``, …) and every metric as its own column
     (``visibility_ratio``, ``score``, …; see docs/conventions.md for units and
-    directions). An empty or missing file gives an empty frame with those record columns.
+    directions). An empty file gives an empty frame with those record columns; a path that
+    does not exist (or a directory without ``results.jsonl``) raises FileNotFoundError.
     """
     import pandas as pd
 
+    p = Path(path)
+    if not (p / RESULTS if p.is_dir() else p).exists():
+        what = f"{p} holds no {RESULTS}" if p.is_dir() else f"{p}: no such results file or " \
+                                                              "directory"
+        raise FileNotFoundError(f"mpctrack.results.load: {what}")
     rows = []
     for r in iter_records(path):
         row = {k: v for k, v in r.items() if k != "metrics"}

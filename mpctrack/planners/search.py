@@ -30,7 +30,7 @@ import numpy as np
 from mpctrack.costs.thesis import CostOptions, Scene, depth_weights, overlap_cost, uav_stage_cost
 from mpctrack.dynamics.models import arc_step, turn_rate
 from mpctrack.dynamics.wind import ModelWind
-from mpctrack.dynamics.xp import wrap_angle
+from mpctrack.dynamics.xp import NP, wrap_angle
 from mpctrack.interfaces import Decision, Observation
 from mpctrack.planners.safety import GuardOptions, guarded, make_guard
 from mpctrack.problem.config import ConfigValueError, option
@@ -412,12 +412,39 @@ class AStar(SearchPlanner):
         if o.heuristic == "reach":
             h = reach_heuristic(o.cost, scene, targets, self.weights, self.reach_step,
                                 partners, o.w_ov)
+        negative = [0.0]
+        if o.cost.terms:  # user terms are checked where A* evaluates them (its bound needs ≥ 0)
+            stage = _watch_terms(stage, targets, scene, o.cost.terms, negative)
         seq, states, cost, expanded, status = astar_search(
             self.model, state, self.banks, o.horizon, o.step_s, stage, self.weights, h,
             o.max_expansions, o.batch)
         info = {"iterations": expanded, "status": status,
-                "fallbacks": int(status == "budget")}
+                "fallbacks": int(status == "budget"),
+                "cost_term_negative": int(negative[0] < 0)}
+        if negative[0] < 0:
+            info["status"] = "cost_term_negative"
         return float(self.banks[seq[0]]), states, cost, info
+
+
+def _watch_terms(stage: StageFn, targets: np.ndarray, scene: Scene, terms: Any,
+                 least: list[float]) -> StageFn:
+    """``stage`` that also records in ``least[0]`` the least value any user cost term takes
+    at the nodes it is evaluated on. A* is optimal only while every term is ≥ 0 (its
+    heuristic bounds the thesis terms, eq. 5.7, from below), and the load-time check samples
+    random points only: a term negative near the target passes it, so A* counts a decision
+    where a term went negative as a ``cost_term_negative`` failure (its plan stands, its
+    optimality does not)."""
+
+    def watched(states: np.ndarray, i: Any) -> np.ndarray:
+        tx, ty = targets[i, 0], targets[i, 1]
+        x, y = states[..., 0], states[..., 1]
+        for term in terms:
+            if term.weight > 0:
+                v = np.min(term.fn(NP, (x, y), (tx, ty), scene, term.params))
+                least[0] = min(least[0], float(v))
+        return stage(states, i)
+
+    return watched
 
 
 @register_planner("greedy", GreedyOptions)

@@ -13,6 +13,7 @@ replaced whole), except ``name``, which is never inherited. Chains are followed 
 
 from __future__ import annotations
 
+import difflib
 import json
 import tomllib
 from collections.abc import Mapping
@@ -24,7 +25,7 @@ from mpctrack.problem.config import FormulationError, join
 from mpctrack.problem.schema import Formulation, content_hash, validate
 
 __all__ = ["read_formulation", "loads_formulation", "formulation_from_dict",
-           "formulation_dir", "find_formulation", "content_hash", "merge_tables"]
+           "formulation_dir", "find_formulation", "shipped_names", "content_hash", "merge_tables"]
 
 MAX_DEPTH = 32  # tables / arrays nested deeper than this are refused (choice: the schema needs 6)
 MAX_EXTENDS = 8  # files in one extends chain (choice: the shipped ones use 2)
@@ -44,6 +45,11 @@ def find_formulation(name_or_path: str) -> Path:
     stem = p.name.removesuffix(".toml")
     shipped = formulation_dir() / f"{stem}.toml"
     return shipped if shipped.exists() else p
+
+
+def shipped_names() -> list[str]:
+    """The names of the shipped formulations (``mpctrack list``)."""
+    return sorted(p.stem for p in formulation_dir().glob("*.toml"))
 
 
 def _read_toml(path: Path, file: str) -> dict[str, Any]:
@@ -130,6 +136,11 @@ def read_formulation(path: str | Path) -> Formulation:
     raises :class:`FormulationError`."""
     path = Path(path)
     file = str(path)
+    if not path.exists() and "/" not in file:
+        near = difflib.get_close_matches(path.name.removesuffix(".toml"), shipped_names(), n=3)
+        if near:
+            raise FormulationError(file, "<file>", "no such file or shipped formulation; did "
+                                                   f"you mean {' or '.join(map(repr, near))}?")
     data = _resolve_extends(_read_toml(path, file), path, (file,))
     return validate(data, file, default_name=path.stem)
 

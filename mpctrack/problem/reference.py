@@ -54,9 +54,11 @@ def sections(shipped_only: bool = False) -> dict[str, list[str]]:
     }
 
 
-def rows_for(what: str) -> tuple[str, list[FieldDoc]]:
-    """``(title, rows)`` for a section, planner kind, target behaviour or cost term."""
-    if what in SECTIONS:
+def rows_for(what: str, kind: str | None = None) -> tuple[str, list[FieldDoc]]:
+    """``(title, rows)`` for a section, planner kind, target behaviour or cost term; ``kind``
+    (``"planner"``, ``"target behaviour"``, ``"cost term"``) picks one where a name is both
+    (``circle`` is a planner and a target behaviour)."""
+    if what in SECTIONS and kind is None:
         cls, prefix = SECTIONS[what]
         rows = describe(cls, prefix)
         if what == "top":
@@ -66,7 +68,7 @@ def rows_for(what: str) -> tuple[str, list[FieldDoc]]:
                                  ("target behaviour", registry.targets(), "target.options"),
                                  ("cost term", registry.cost_terms(),
                                   "planners.<variant>.cost.terms.<name>")):
-        if what in table:
+        if what in table and kind in (None, label):
             entry = table[what]
             rows = describe(entry.options, prefix)
             if label == "cost term":
@@ -80,7 +82,9 @@ def rows_for(what: str) -> tuple[str, list[FieldDoc]]:
     hint = f"; did you mean {near[0]!r}?" if near else ""
     from mpctrack.problem.config import FormulationError
 
-    raise FormulationError("<command line>", "schema", f"nothing named {what!r}{hint} "
+    plugin = ("" if hint else "; if it comes from a plugin file or module, load it first: "
+              f"mpctrack schema {what} --plugin FILE.py")
+    raise FormulationError("<command line>", "schema", f"nothing named {what!r}{hint}{plugin} "
                                                        f"(mpctrack schema lists them)")
 
 
@@ -108,9 +112,10 @@ def markdown() -> str:
         title, rows = rows_for(name)
         lines += [f"## {title}", "", *_table(rows), ""]
     groups = sections(shipped_only=True)
-    for group, names in list(groups.items())[1:]:
+    kinds = ("planner", "target behaviour", "cost term")
+    for (group, names), kind in zip(list(groups.items())[1:], kinds, strict=True):
         lines += [f"## {group[0].upper()}{group[1:]}", ""]
         for n in names:
-            title, rows = rows_for(n)
+            title, rows = rows_for(n, kind)
             lines += [f"### {title}", "", *_table(rows), ""]
     return "\n".join(lines).rstrip() + "\n"

@@ -320,11 +320,20 @@ class Formulation:
         return self.world_cfg.nfz_margin if m is None else m
 
     def planner_spec(self, name: str | None = None) -> PlannerSpec:
-        """The variant ``name`` (default: the formulation's planner), or a registered kind
-        with its default options."""
+        """The variant ``name`` (default: the formulation's planner); a registered kind of
+        which this formulation has exactly one variant resolves to that (tuned) variant, a
+        kind with several is an error naming them, and a kind with none runs with its
+        default options."""
         name = name or self.planner
         if name in self.planners:
             return self.planners[name]
+        tuned = sorted(v for v, s in self.planners.items() if s.kind == name)
+        if len(tuned) == 1:  # a kind with one tuned variant here: that variant, not defaults
+            return self.planners[tuned[0]]
+        if tuned:
+            raise FormulationError(self.path, "planner", f"{name!r} is a planner kind with "
+                                   f"{len(tuned)} variants in this formulation: "
+                                   f"{', '.join(tuned)} (name one)")
         entries = registry.planners()
         if name not in entries:
             known = ", ".join(sorted(set(self.planners) | set(entries)))
@@ -343,11 +352,15 @@ class Formulation:
         ``f.override({"uav.0.speed": 18.0, "planners.astar.horizon": 8})``. Keys are
         TOML keys (``heading_deg``, not ``heading``); list items are numbered from 0. The
         built world is kept when neither the world nor a UAV start changed (else it is
-        rebuilt when the run starts). Errors name this formulation's file and the key."""
+        rebuilt when the run starts). Errors name ``<override>`` (not this formulation's
+        file, which is not at fault) and the key."""
         data = self.to_dict()
-        for key, value in changes.items():
-            set_path(data, key, value, self.path)
-        new = validate(data, self.path, default_name=self.name)
+        try:
+            for key, value in changes.items():
+                set_path(data, key, value, OVERRIDE)
+            new = validate(data, self.path, default_name=self.name)
+        except FormulationError as err:
+            raise FormulationError(OVERRIDE, err.field, err.reason) from None
         keep = (new.world_cfg == self.world_cfg and
                 [u.position for u in new.uavs] == [u.position for u in self.uavs])
         return dataclasses.replace(new, world=self.world if keep else None)
@@ -440,6 +453,9 @@ def validate(data: dict[str, Any], file: str, default_name: str) -> Formulation:
                                source=_frozen({**data, "name": form.name or default_name}),
                                planners=MappingProxyType(specs),
                                target_options=target_options)
+
+
+OVERRIDE = "<override>"  # the "file" that errors of Formulation.override name
 
 
 def set_path(data: dict[str, Any], key: str, value: Any, file: str) -> None:

@@ -27,7 +27,10 @@ from mpctrack.sim.build import aircraft_of, built, cameras_of, make_planners, ma
 from mpctrack.sim.metrics import compute_metrics, estimation_metrics, team_metrics
 from mpctrack.sim.perception import Perception, extra_streams, make_wind
 
-COUNTERS = ("solver_failures", "fallbacks", "safety_overrides")  # summed from Decision.info
+# summed from Decision.info: answer_violations, a solver answer that failed the MPC core's
+# check (bounds, dynamics, NFZ); cost_term_negative, a user cost term < 0 at a node A* evaluated
+COUNTERS = ("solver_failures", "fallbacks", "safety_overrides", "answer_violations",
+            "cost_term_negative")
 ARC_SAMPLE_M = 0.5  # clearance sample spacing along flown arcs, m
 
 
