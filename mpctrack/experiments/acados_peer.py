@@ -79,8 +79,11 @@ class AcadosOptions(MPCOptions):
     regularize: Literal["MIRROR", "PROJECT", "CONVEXIFY", "PROJECT_REDUC_HESS"] = option(
         "convexification of the exact Hessian (MIRROR reflects negative eigenvalues, as "
         "nmpc's eigen-reflect)", default="MIRROR")
-    tol: float = option("acados' NLP tolerance (stationarity, equality, inequality, "
-                        "complementarity) of sqp", gt=0, default=1e-6)
+    tol: float = option("tolerance of sqp, as nmpc's sqpmethod: equality, inequality and "
+                        "complementarity 10·tol, stationarity 100·tol", gt=0, default=1e-6)
+    globalization: Literal["MERIT_BACKTRACKING", "FIXED_STEP"] = option(
+        "sqp's step: a merit-function line search, or full steps (rti always takes the "
+        "full step)", default="MERIT_BACKTRACKING")
     warm_start: bool = option(
         "keep acados' multipliers while the shifted plan is the guess (false: reset at "
         "every decision, a cold solve)", default=True)
@@ -150,6 +153,7 @@ class AcadosNMPC(MPCProblem):
                 "margin": o.nfz_margin, "slack": o.nfz_slack if self.slack else 0.0,
                 "nlp_solver": o.nlp_solver, "qp_solver": o.qp_solver,
                 "regularize": o.regularize, "tol": o.tol, "max_iter": o.max_iter,
+                "globalization": o.globalization,
                 "wheel": acados_env.WHEEL_VERSION, "casadi": casadi.__version__}
 
     def _ocp(self, e: dict[str, Any], name: str, folder: Path) -> Any:
@@ -189,7 +193,10 @@ class AcadosNMPC(MPCProblem):
         s.hessian_approx = "EXACT"
         s.regularize_method = o.regularize
         s.nlp_solver_max_iter = max(o.max_iter, 1)
-        s.tol = o.tol
+        s.nlp_solver_tol_eq = s.nlp_solver_tol_ineq = s.nlp_solver_tol_comp = 10 * o.tol
+        s.nlp_solver_tol_stat = 100 * o.tol
+        if o.nlp_solver == "sqp":
+            s.globalization = o.globalization
         s.print_level = 0
         ocp.code_export_directory = str(folder)
         return ocp
