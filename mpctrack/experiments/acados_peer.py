@@ -26,9 +26,10 @@ Everything around the solve is :class:`~mpctrack.planners.mpc.core.MPCProblem`'s
 slots, the prediction, the initial guess (shifted plan or greedy seed, set as acados'
 primal guess; acados keeps its own multipliers while the shifted plan is the guess, and is
 reset otherwise), the fallbacks, the guard, the flown-model rollout and the exact J_p.
-Before use, the answer is checked (:meth:`AcadosNMPC.check`): finite, bank bounds and rate,
-the dynamics defects of acados' states, the NFZ constraints along the rollout that flies;
-a violated answer is a failure with status ``check:<what>``, fallen back from.
+Before use, the answer goes through the core's checks (:mod:`mpctrack.planners.mpc.checks`:
+finite, bank bounds and rate, the dynamics defects of acados' node states — of its
+linearised dynamics for RTI — with one constraint point per interval, the NFZ constraints
+along the rollout that flies); a violated answer is a counted failure, fallen back from.
 
 Generated solvers are cached by a hash of the problem (the serialised CasADi functions and
 every number baked into the generated C) under the peer's directory
@@ -54,6 +55,7 @@ import numpy as np
 
 from mpctrack.dynamics.xp import CASADI
 from mpctrack.experiments import acados_env
+from mpctrack.planners.mpc.checks import Answer
 from mpctrack.planners.mpc.core import FAR, MPCOptions, MPCProblem, Step, Stored
 from mpctrack.problem.config import ConfigValueError, FormulationError, option
 from mpctrack.problem.registry import register_planner
@@ -90,15 +92,6 @@ class AcadosOptions(MPCOptions):
     wrapper: Literal["auto", "cython", "ctypes"] = option(
         "acados' Python wrapper: cython (about 3x faster per step, needs Cython in the "
         "peer's tools), ctypes; auto: cython where installed", default="auto")
-    check_bank_tol: float = option("tolerance of the bank bound and rate checks, rad", gt=0,
-                                   default=1e-6)
-    check_defect_m: float | None = option(
-        "largest dynamics defect |X_{k+1} − F(X_k, U_k)| accepted in an answer, m "
-        "(default: 1e-3 for sqp; none for rti, whose one step does not close the gaps: its "
-        "plan is flown through the model's rollout)", gt=0, default=None)
-    check_nfz_m: float = option(
-        "how far inside R + nfz_margin the rollout of an answer may go at a constraint "
-        "point before the answer counts as violated, m", ge=0, default=1.0)
 
 
 def _signature(f: casadi.Function) -> str:
@@ -121,10 +114,6 @@ class AcadosNMPC(MPCProblem):
         self._pv = np.zeros((self.N + 1, self.np))
         self._pv[0, 0] = 0.0
         self._pv[1:, 0] = self.weights
-        xs, us = casadi.SX.sym("x", 4), casadi.SX.sym("u")
-        f = casadi.Function("f", [xs, us], [casadi.vertcat(*self.model.step(
-            xs[0], xs[1], xs[2], xs[3], us, self.dT, CASADI))])
-        self._fmap = f.map(self.N)
         self._lam_sizes: list[int] | None = None
 
     # ------------------------------------------------------------------ the OCP
@@ -281,37 +270,6 @@ class AcadosNMPC(MPCProblem):
             pv[:, 3 + 3 * self.Kn:] = step.occ.T.reshape(-1)
         return pv
 
-    def check(self, state: np.ndarray, u: np.ndarray, xs: np.ndarray, step: Step) -> str | None:
-        """What is wrong with acados' answer (banks ``u`` (N,), states ``xs`` (N+1, 4)), or
-        None: finite values, |U| ≤ φmax, the rate bound, the dynamics defects (option
-        ``check_defect_m``), and the NFZ slots along the rollout of ``u`` that will fly."""
-        o: AcadosOptions = self.opts  # type: ignore[assignment]
-        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(xs))):
-            return "nan"
-        tol = o.check_bank_tol
-        if np.max(np.abs(u)) > self.ac.bank_max + tol:
-            return f"bank bound left by {np.max(np.abs(u)) - self.ac.bank_max:.3g} rad"
-        if self.rate is not None:
-            prev = np.concatenate([[state[3]], u[:-1]])
-            over = np.max(np.abs(u - prev)) - self.rate * self.dT
-            if over > tol:
-                return f"bank rate left by {over:.3g} rad"
-        lim = o.check_defect_m if o.check_defect_m is not None else (
-            1e-3 if o.nlp_solver == "sqp" else None)
-        if lim is not None:
-            nxt = np.asarray(self._fmap(xs[:-1].T, u[None]), float).T
-            gap = float(np.max(np.abs(xs[1:, :2] - nxt[:, :2])))
-            if gap > lim:
-                return f"dynamics defect {gap:.3g} m"
-        if self.Kn and np.any(step.active):
-            sub = self.sub_states(state, u)[1:, :2]
-            c = step.nfz[:, step.active]
-            d = np.sqrt((sub[:, None, 0] - c[0]) ** 2 + (sub[:, None, 1] - c[1]) ** 2)
-            short = float(np.max(c[2] + o.nfz_margin - d))
-            if short > o.check_nfz_m:
-                return f"NFZ constraint violated by {short:.3g} m"
-        return None
-
     def _zero_duals(self) -> None:
         """Zero multipliers (a cold start; acados' ``reset`` of this version leaves NaN in
         the next QP's first Hessian block, measured)."""
@@ -324,7 +282,8 @@ class AcadosNMPC(MPCProblem):
             if n:
                 s.set(k, "lam", np.zeros(n))
 
-    def solve(self, step: Step) -> tuple[bool, np.ndarray, dict[str, Any], Stored | None]:
+    def _solve(self, step: Step) -> tuple[bool, Answer, dict[str, Any], Stored | None]:
+        """One acados solve from the prepared guess; the core checks the answer."""
         o: AcadosOptions = self.opts  # type: ignore[assignment]
         s, N = self.solver, self.N
         state = step.state
@@ -347,17 +306,19 @@ class AcadosNMPC(MPCProblem):
         iters = int(np.ravel(s.get_stats("sqp_iter"))[0])
         ok = status == 0
         st = "Solve_Succeeded" if ok else f"acados_status_{status}"
-        if ok:
-            why = self.check(state, u, xs, step)
-            if why is not None:
-                ok, st = False, f"check:{why}"
+        answer = Answer(u.copy(), xs if self.m == 1 else None)  # states: interval nodes only
+        if self.slack:  # lower slacks of stage k's h: (m constraint points × Kn slots)
+            answer.slack = np.concatenate([np.ravel(s.get(k, "sl")).reshape(self.m, self.Kn)
+                                           for k in range(N)])
+        if o.nlp_solver == "rti" and self.m == 1:  # one step: linearised at the guess
+            answer.lin = (gx, gu)
         info = {"status": st, "iterations": iters, "nlp_cost": float(np.ravel(s.get_cost())[0]),
                 "qp_ms": 1e3 * float(np.sum(s.get_stats("time_qp"))),
                 "fun_ms": 1e3 * float(np.sum(s.get_stats("time_lin"))),
                 "acados_ms": 1e3 * float(np.sum(s.get_stats("time_tot"))),
                 "reg_ms": 1e3 * float(np.sum(s.get_stats("time_reg"))),
                 "call_ms": call_ms, "call_cpu_ms": call_cpu_ms}
-        return ok, u, info, Stored(0.0, u.copy())
+        return ok, answer, info, Stored(0.0, u.copy())
 
 
 def _unavailable_error() -> None:
