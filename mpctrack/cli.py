@@ -86,6 +86,11 @@ def build_parser() -> Parser:
 
     add("list", help="formulations, planners, target behaviours and tables")
 
+    t = add("thesis", help="where a thesis equation lives in the code (from the docstrings)")
+    t.add_argument("equation", nargs="?", help="an equation number such as 5.2; omit for all")
+    t.add_argument("--markdown", action="store_true",
+                   help="print the whole map as Markdown (docs/thesis-map.md)")
+
     s = add("schema", help="every formulation key and planner option: type, default, bounds, "
                            "unit, doc")
     s.add_argument("what", nargs="?", help="a section (sim, world, uav, target, metrics, …), a "
@@ -358,6 +363,23 @@ def planner_spec(form: Any, name: str | None) -> Any:
                                       f"(known: {', '.join(known)}){hint}") from err
 
 
+def cmd_thesis(args: argparse.Namespace) -> int:
+    from mpctrack.thesis_map import markdown, thesis_map
+
+    if args.markdown:
+        print(markdown(), end="")
+        return 0
+    found = thesis_map()
+    eqs = [args.equation.strip("()")] if args.equation else list(found)
+    if args.equation and eqs[0] not in found:
+        raise UsageError("thesis", f"no docstring cites eq. ({eqs[0]}) (cited: "
+                                   f"{', '.join(found)})")
+    for eq in eqs:
+        for site in found[eq]:
+            print(f"({eq})  {site.where}  — {site.summary}")
+    return 0
+
+
 def cmd_schema(args: argparse.Namespace) -> int:
     from mpctrack.problem.reference import markdown, rows_for, sections
 
@@ -406,7 +428,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         _load_plugins(getattr(args, "plugin", []))
         handler: Any = {"list": lambda a: cmd_list(), "run": cmd_run, "bench": cmd_bench,
                         "reproduce": cmd_reproduce, "plot": cmd_plot,
-                        "schema": cmd_schema, "instances": compare_cli.cmd_instances,
+                        "schema": cmd_schema, "thesis": cmd_thesis,
+                        "instances": compare_cli.cmd_instances,
                         "compare": compare_cli.cmd_compare}[args.command]
         return handler(args)
     except (FormulationError, UsageError) as err:
