@@ -206,3 +206,18 @@ def test_unknown_solver_is_refused(tmp_path: Path) -> None:
     s = write_random_set(tmp_path / "set", k=1)
     with pytest.raises(FormulationError, match="--solvers: unknown game solver 'nope'"):
         compare_games([s], tmp_path / "out", ["nope"])
+
+
+def test_reproduce_section_on_shipped_sets(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+                                           ) -> None:
+    from mpctrack.reproduce import game_solvers
+
+    monkeypatch.setattr(game_solvers, "INSTANCES", tmp_path)
+    assert "no shipped game sets" in game_solvers.section("ch6-x", quick=True)
+    write_random_set(tmp_path / "games-ch6-x.none", k=2)
+    text = game_solvers.section("ch6-x", quick=True)
+    assert text.startswith("### Solvers on identical games")
+    assert "| tabu-nash | 2 | 2 | 0 |" in text
+    if GAMBIT:
+        assert "✔ every pure equilibrium the package reports is one of Gambit's" in text
+        assert "✔ every zero-sum value equals Gambit's lp to 1e-6" in text
