@@ -26,7 +26,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from mpctrack.experiments.results import ResultsWriter, iter_records, run_key
+from mpctrack.experiments.results import ResultsWriter, _clean, iter_records, run_key
 
 
 @dataclass(frozen=True)
@@ -74,20 +74,64 @@ def run_job(job: Job) -> dict[str, Any]:
     rec = res.record()
     if job.overrides:
         rec["overrides"] = json.loads(job.overrides)
-    rec["key"] = run_key(rec)
+    rec["key"] = experiment_key(rec)
     return rec
 
 
 def job_key(job: Job) -> str:
-    """The results key a job will have, computed without running it."""
-    form = job.formulation_of()
-    spec = form.planner_spec(job.planner)
+    """The results key a job will have, computed without running it
+    (:func:`experiment_key`)."""
     from mpctrack.problem.config import to_plain
 
+    form = job.formulation_of()
+    spec = form.planner_spec(job.planner)
     duration = form.sim.duration if job.duration is None else job.duration
-    return run_key({"formulation_hash": form.content_hash, "planner": spec.name,
-                    "kind": spec.kind, "options": to_plain(spec.options), "seed": job.seed,
-                    "duration_s": duration})
+    return experiment_key({"formulation_hash": form.content_hash, "planner": spec.name,
+                           "kind": spec.kind, "options": to_plain(spec.options),
+                           "seed": job.seed, "duration_s": duration})
+
+
+def experiment_key(record: dict[str, Any]) -> str:
+    """What identifies a run for ``--resume`` and for a table's own runs: the formulation's
+    content hash, the planner variant and kind, seed, duration and only the planner options
+    that differ from the kind's defaults (:func:`changed_options`). An option added later
+    with a default that keeps the old behaviour is thus not a new experiment; a run whose
+    options all differ from the defaults keeps the key :func:`~mpctrack.experiments.results.
+    run_key` gives it. Computed from the record's own fields, so records written before
+    this key (their stored ``key`` hashed every option) are found again."""
+    kind = record.get("kind")
+    return run_key({**record, "options": changed_options(kind, record.get("options"))})
+
+
+def changed_options(kind: str | None, options: Any) -> Any:
+    """``options`` (plain data, :func:`~mpctrack.problem.config.to_plain`) without the
+    entries equal to the defaults of planner ``kind`` (recursively into nested tables);
+    all of them when the kind or its defaults are unknown."""
+    defaults = _default_options(kind) if isinstance(kind, str) else None
+    return options if defaults is None else _diff(options, defaults)
+
+
+def _diff(value: Any, default: Any) -> Any:
+    if not (isinstance(value, dict) and isinstance(default, dict)):
+        return value
+    # compared as stored (JSON: inf and NaN read back as None), kept as given
+    return {k: _diff(v, default[k]) if k in default else v for k, v in value.items()
+            if k not in default or _clean(v) != _clean(default[k])}
+
+
+@lru_cache(maxsize=256)
+def _default_options(kind: str) -> dict[str, Any] | None:
+    from mpctrack.problem import registry
+    from mpctrack.problem.config import build, to_plain
+
+    entry = registry.planners(include_internal=True).get(kind)
+    if entry is None:
+        return None
+    try:
+        plain = to_plain(build(entry.options, {}, "<defaults>", f"planners.{kind}"))
+    except Exception:  # noqa: BLE001 - options without defaults: the key keeps them all
+        return None
+    return plain if isinstance(plain, dict) else None
 
 
 class Progress:
@@ -129,24 +173,92 @@ class Progress:
             self.bar.close()
 
 
-def _execute_local(jobs: Sequence[Job], workers: int) -> Iterator[tuple[Job, Any]]:
-    """Yield ``(job, record | exception)`` as runs finish, on a process pool."""
+class TaskError(Exception):
+    """A job's exception as its worker saw it, as text only, so that it crosses any
+    process or Dask worker whatever the original type (a plugin's exception may not
+    pickle): ``kind`` (the type's name), ``message`` (one line, as
+    :func:`traceback.format_exception_only` prints it) and ``trace`` (the traceback)."""
+
+    def __init__(self, kind: str, message: str, trace: str = "") -> None:
+        super().__init__(message)
+        self.kind, self.message, self.trace = kind, message, trace
+
+    def __reduce__(self) -> tuple[Any, tuple[str, str, str]]:
+        return type(self), (self.kind, self.message, self.trace)
+
+    def __str__(self) -> str:
+        return self.message
+
+
+WORKER_DIED = "WorkerDied"
+
+
+def call_guarded(fn: Callable[[Any], Any], item: Any) -> Any:
+    """``fn(item)``, or the :class:`TaskError` it raised (returned, not raised): what a
+    worker sends back is always picklable."""
+    try:
+        return fn(item)
+    except Exception as err:  # noqa: BLE001 - reported and counted by the caller
+        msg = "".join(traceback.format_exception_only(type(err), err)).strip()
+        return TaskError(type(err).__name__, " ".join(msg.split()), traceback.format_exc())
+
+
+def _run_pool(fn: Callable[[Any], Any], items: list[Any], workers: int
+              ) -> Iterator[tuple[Any, Any]]:
+    """Yield ``(item, result)`` from one spawn pool with at most ``workers`` items in
+    flight; stops at the first broken pool, yielding ``(item, None)`` for every item that
+    was in flight then (and leaves the unsubmitted ones in ``items``)."""
     import multiprocessing as mp
+    from concurrent.futures.process import BrokenProcessPool
 
     ctx = mp.get_context("spawn")  # no fork: CasADi / BLAS threads do not survive fork
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        pending = {pool.submit(run_job, j): j for j in jobs}
-        while pending:
+        pending: dict[Any, Any] = {}
+        broken = False
+        while (items or pending) and not broken:
+            while items and len(pending) < workers:
+                item = items.pop(0)
+                pending[pool.submit(call_guarded, fn, item)] = item
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
-                job = pending.pop(fut)
+                item = pending.pop(fut)
                 try:
-                    yield job, fut.result()
-                except Exception as err:  # noqa: BLE001 - reported and counted
-                    yield job, err
+                    yield item, fut.result()
+                except BrokenProcessPool:
+                    broken = True
+                    yield item, None
+                except Exception as err:  # noqa: BLE001 - e.g. an unpicklable result
+                    yield item, TaskError(type(err).__name__, f"{type(err).__name__}: {err}")
+        for item in pending.values():  # in flight when the pool broke
+            yield item, None
 
 
-def _execute_dask(jobs: Sequence[Job], workers: int, scheduler: str) -> Iterator[tuple[Job, Any]]:
+def _execute_local(fn: Callable[[Any], Any], items: Sequence[Any], workers: int
+                   ) -> Iterator[tuple[Any, Any]]:
+    """Yield ``(item, result | exception)`` as calls finish, on a process pool that
+    survives a worker's death: when the pool breaks (a crash, ``os._exit``, the OOM
+    killer), the items then in flight are run again one at a time in a fresh worker, so
+    the one that kills it again is known; that is its failure (``WorkerDied``), and every
+    other item still runs."""
+    queue, suspects = list(items), []
+    while queue or suspects:
+        alone = bool(suspects)
+        dead = []
+        for item, out in _run_pool(fn, suspects if alone else queue, 1 if alone else workers):
+            if out is None:
+                dead.append(item)
+            else:
+                yield item, out
+        if alone or len(dead) == 1:  # it was the only call running: convicted
+            for item in dead:
+                yield item, TaskError(WORKER_DIED, f"{WORKER_DIED}: the worker process died "
+                                                   "while running it, alone in its worker")
+        else:
+            suspects = dead
+
+
+def _execute_dask(fn: Callable[[Any], Any], items: Sequence[Any], workers: int,
+                  scheduler: str) -> Iterator[tuple[Any, Any]]:
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError as err:  # pragma: no cover - depends on the extra
@@ -160,34 +272,40 @@ def _execute_dask(jobs: Sequence[Job], workers: int, scheduler: str) -> Iterator
     else:
         client = Client(scheduler)
     try:
-        futures = {client.submit(run_job, j, pure=False): j for j in jobs}
+        futures = {client.submit(call_guarded, fn, j, pure=False): j for j in items}
         for fut in as_completed(list(futures)):
-            job = futures[fut]
+            item = futures[fut]
             try:
-                yield job, fut.result()
-            except Exception as err:  # noqa: BLE001 - reported and counted
-                yield job, err
+                yield item, fut.result()
+            except Exception as err:  # noqa: BLE001 - e.g. KilledWorker: reported, counted
+                yield item, TaskError(type(err).__name__, f"{type(err).__name__}: {err}")
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
 
 
-def execute(jobs: Sequence[Job], executor: str = "processes", workers: int = 2,
-            scheduler: str | None = None) -> Iterator[tuple[Job, Any]]:
-    """Yield ``(job, record | exception)`` for every job, in completion order."""
-    if executor == "serial" or (executor == "processes" and (workers <= 1 or len(jobs) <= 1)):
-        for j in jobs:
-            try:
-                yield j, run_job(j)
-            except Exception as err:  # noqa: BLE001 - reported and counted
-                yield j, err
+def execute_calls(fn: Callable[[Any], Any], items: Sequence[Any], executor: str = "processes",
+                  workers: int = 2, scheduler: str | None = None
+                  ) -> Iterator[tuple[Any, Any]]:
+    """Yield ``(item, fn(item) | TaskError)`` for every item, in completion order, on the
+    ``serial``, ``processes`` or ``dask`` executor. ``fn`` must be a module-level
+    function (it is pickled); a failing or crashing call is its item's failure only."""
+    if executor == "serial" or (executor == "processes" and (workers <= 1 or len(items) <= 1)):
+        for item in items:
+            yield item, call_guarded(fn, item)
     elif executor == "processes":
-        yield from _execute_local(jobs, workers)
+        yield from _execute_local(fn, items, workers)
     elif executor == "dask":
-        yield from _execute_dask(jobs, workers, scheduler or "local")
+        yield from _execute_dask(fn, items, workers, scheduler or "local")
     else:
         raise ValueError(f"unknown executor {executor!r}")
+
+
+def execute(jobs: Sequence[Job], executor: str = "processes", workers: int = 2,
+            scheduler: str | None = None) -> Iterator[tuple[Job, Any]]:
+    """Yield ``(job, record | TaskError)`` for every job, in completion order."""
+    yield from execute_calls(run_job, jobs, executor, workers, scheduler)
 
 
 def run_sweep(
@@ -209,17 +327,19 @@ def run_sweep(
     writer = ResultsWriter(out_dir) if out_dir is not None else None
     records: list[dict[str, Any]] = []
     if resume and writer is not None:
-        have = {r.get("key"): r for r in iter_records(writer.path)}
-        keys = {j: job_key(j) for j in jobs}
-        records.extend(have[keys[j]] for j in jobs if keys[j] in have)
+        have: dict[str, dict[str, Any]] = {}
+        for r in iter_records(writer.path):  # by the key it was stored with, and by today's
+            have.setdefault(r.get("key") or "", r)
+            have.setdefault(experiment_key(r), r)
+        keys = {j: job_key(j) for j in jobs}  # a found record carries its job's key
+        records.extend({**have[keys[j]], "key": keys[j]} for j in jobs if keys[j] in have)
         jobs = [j for j in jobs if keys[j] not in have]
     failures: list[tuple[Job, str]] = []
     bar = Progress(len(jobs), enabled=progress)
     try:
         for job, out in execute(jobs, executor, workers, scheduler):
             if isinstance(out, Exception):
-                msg = "".join(traceback.format_exception_only(type(out), out)).strip()
-                failures.append((job, msg))
+                failures.append((job, msg := str(out)))
                 bar.update(False, f"(failed: {job.planner} seed {job.seed}: {msg})")
                 continue
             if writer is not None:
