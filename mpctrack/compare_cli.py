@@ -127,8 +127,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     df = compare(args.instances, labels, args.out, opts, executor, args.workers,
                  args.scheduler, args.resume, progress=True)
     if len(df):
-        cols = ["set", "solver", "gap_mean", "within_1pct", "failures", "time_med_ms",
-                "within_per_ms"]
+        cols = ["set", "solver", "gap_mean", "within_1pct", "failures", "errors",
+                "time_med_ms", "within_per_ms"]
         print(summary(df)[cols].to_string(index=False))
     print(f"report: {Path(args.out) / 'report.md'}", file=sys.stderr)
-    return 0
+    n_failed = int(df.attrs.get("n_failed", 0))
+    if n_failed:
+        print(f"mpctrack: {n_failed} failed ({len(df.attrs.get('failures', []))} whole tasks; "
+              "the rest solves that raised): see the report", file=sys.stderr)
+    return 1 if n_failed else 0

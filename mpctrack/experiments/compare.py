@@ -47,6 +47,7 @@ import numpy as np
 from mpctrack.costs.thesis import depth_weights, uav_stage_cost
 from mpctrack.experiments.instances import InstanceSet, find_sets, load_set
 from mpctrack.experiments.references import _enumerate, reference, zero_cost_share  # noqa: F401
+from mpctrack.experiments.sweep import execute_calls
 from mpctrack.interfaces import Context
 from mpctrack.planners.search import SearchOptions
 from mpctrack.problem import registry
@@ -120,19 +121,104 @@ def make_solver(iset: InstanceSet, label: str) -> Any:
 
         solver = make_peer(name, iset, _context(iset), over)
     else:
-        form = iset.formulation
-        if over:
-            form = form.override({f"planners.{name}.{k}": v for k, v in over.items()})
-        spec = form.planner_spec(name)
-        if not isinstance(spec.options, SearchOptions):
+        solver = _build(iset, name, _spec(iset, name, over))
+        if not callable(getattr(solver, "plan", None)):
             raise FormulationError(ARGS, "--planners", f"{label!r} has no plan(observation) "
-                                   "(predictive planners only: greedy, astar, nmpc, ltv-mpc)")
-        opts = dataclasses.replace(spec.options, horizon=iset.horizon, step_s=iset.step_s,
-                                   cost=iset.cost)
-        ctx = dataclasses.replace(_context(iset), formulation=form)
-        solver = registry.planners()[spec.kind].factory(ctx, opts)
+                                   f"(compare solves with: {', '.join(solvable(iset))})")
     solver.predictor = FrozenPredictor()
     return solver
+
+
+def _spec(iset: InstanceSet, name: str, over: dict[str, Any]) -> Any:
+    """The variant ``name`` of the set's formulation with the label's overrides."""
+    form = iset.formulation
+    if over:
+        form = form.override({f"planners.{name}.{k}": v for k, v in over.items()})
+    return form, form.planner_spec(name)
+
+
+def _build(iset: InstanceSet, name: str, form_spec: tuple[Any, Any]) -> Any:
+    """The planner built for the set's horizon, δT and cost (the fields its options have)."""
+    form, spec = form_spec
+    posed = {"horizon": iset.horizon, "step_s": iset.step_s, "cost": iset.cost}
+    have = {f.name for f in dataclasses.fields(spec.options)}
+    opts = dataclasses.replace(spec.options, **{k: v for k, v in posed.items() if k in have})
+    ctx = dataclasses.replace(_context(iset), formulation=form)
+    return registry.planners()[spec.kind].factory(ctx, opts)
+
+
+def _is_plugin(kind: str) -> bool:
+    module = getattr(registry.planners(include_internal=True)[kind].factory, "__module__", "")
+    return not (module == "mpctrack" or module.startswith("mpctrack."))
+
+
+def _has_plan(iset: InstanceSet, name: str, over: dict[str, Any] | None = None) -> bool:
+    """Whether ``name`` can be asked ``plan(observation)`` on ``iset``: the predictive
+    planners (SearchOptions) without building them; a plugin by building it once."""
+    form_spec = _spec(iset, name, over or {})
+    spec = form_spec[1]
+    if isinstance(spec.options, SearchOptions):
+        return True
+    if not _is_plugin(spec.kind):
+        return False
+    try:
+        planner = _build(iset, name, form_spec)
+    except Exception as err:  # noqa: BLE001 - a broken plugin is bad input, one line
+        raise FormulationError(ARGS, "--planners", f"{name!r}: building it failed: "
+                               f"{' '.join(f'{type(err).__name__}: {err}'.split())[:200]}"
+                               ) from None
+    return callable(getattr(planner, "plan", None))
+
+
+def solvable(iset: InstanceSet) -> list[str]:
+    """The planners compare can solve ``iset`` with: the formulation's predictive variants
+    and kinds (greedy, astar, nmpc, ltv-mpc), plugin planners that have
+    ``plan(observation)`` and the peers installed here."""
+    from mpctrack.experiments.peers import unavailable
+
+    names = [*iset.formulation.planners, *registry.planners()]
+    out = []
+    for name in dict.fromkeys(names):
+        try:
+            if _has_plan(iset, name):
+                out.append(name)
+        except FormulationError:  # a kind with several variants here, a broken plugin
+            continue
+    return out + [p for p in PEERS if not unavailable(p)]
+
+
+def check_solvable(sets: Sequence[InstanceSet], labels: Sequence[str]) -> None:
+    """Refuse, before any work, a label that no set can be solved with: one
+    :class:`FormulationError` naming the planners that can (overrides and peer options are
+    validated here too, on every set)."""
+    for label in labels:
+        name, over = parse_label(label)
+        for iset in sets:
+            if name in PEERS:
+                _check_peer(name, over, iset)
+                continue
+            try:
+                ok = _has_plan(iset, name, over)
+            except FormulationError as err:
+                if err.file == ARGS:
+                    raise
+                raise FormulationError(ARGS, "--planners", f"{label!r} on {iset.name}: "
+                                       f"{err.field}: {err.reason}") from None
+            if not ok:
+                raise FormulationError(ARGS, "--planners", f"{label!r} cannot be solved on "
+                                       f"{iset.name}: it has no plan(observation) (compare "
+                                       f"solves with: {', '.join(solvable(iset))})")
+
+
+def _check_peer(name: str, over: dict[str, Any], iset: InstanceSet) -> None:
+    from mpctrack.experiments.peers import ROCKIT_OPTIONS
+
+    if iset.cost.alpha != 1.0:
+        raise FormulationError(ARGS, "--planners", f"{name}: only α = 1 is posed")
+    unknown = sorted(set(over) - set(ROCKIT_OPTIONS)) if name == "rockit" else []
+    if unknown:
+        raise FormulationError(ARGS, "--planners", f"rockit: no option {unknown[0]!r} "
+                               f"(it takes {', '.join(ROCKIT_OPTIONS)})")
 
 
 def _snapshot(p: Any) -> dict[str, Any]:
@@ -193,7 +279,12 @@ def _solve_once(solver: Any, obs: Any, ev: Evaluator, i: int) -> tuple[dict[str,
         return {"cost": None, "failure": True, "status": f"exception:{type(err).__name__}",
                 "error": str(err)[:200]}, ms
     ms = (time.perf_counter() - t0) * 1e3
-    info = plan.info
+    info = dict(getattr(plan, "info", None) or {})
+    path = np.asarray(getattr(plan, "path", None), dtype=float)
+    if path.shape != (ev.iset.horizon, 2) or not np.all(np.isfinite(path)):
+        return {"cost": None, "failure": True, "status": "invalid-plan", "error":
+                f"plan.path of shape {path.shape} (expected ({ev.iset.horizon}, 2), finite)",
+                "iterations": info.get("iterations")}, ms
     w_f = ev.cost.w_f > 0
     cost = float(plan.cost) if w_f else ev.cost_of(i, plan.path)
     fail = bool(info.get("solver_failures", 0) or info.get("fallbacks", 0))
@@ -238,6 +329,7 @@ class Task:
     label: str  # "<reference>" or a planner label
     mode: str  # cold | warm | ref
     opts: CompareOptions
+    plugins: tuple[str, ...] = ()  # plugin modules / files the worker imports first
 
     def key(self, set_key: str) -> str:
         """What identifies the task's result for ``resume``: the set, the solver, the mode
@@ -253,6 +345,7 @@ REFERENCE = "<reference>"
 
 def run_task(task: Task) -> dict[str, Any]:
     """Execute one task (in a worker); returns one raw line for ``solves.jsonl``."""
+    registry.load_plugins(task.plugins)
     iset = load_set(task.set_dir)
     t0 = time.perf_counter()
     if task.mode == "ref":
@@ -265,50 +358,19 @@ def run_task(task: Task) -> dict[str, Any]:
             "wall_s": time.perf_counter() - t0, "rows": rows}
 
 
-def _execute(tasks: Sequence[Task], executor: str, workers: int, scheduler: str | None
-             ) -> Any:
-    """Yield (task, line | exception) as tasks finish; the executors of ``bench``."""
-    if executor == "serial" or workers <= 1 or len(tasks) <= 1:
-        for t in tasks:
-            try:
-                yield t, run_task(t)
-            except FormulationError:
-                raise
-            except Exception as err:  # noqa: BLE001 - reported and counted
-                yield t, err
-        return
-    if executor == "dask":
-        from dask.distributed import Client, LocalCluster, as_completed
-
-        cluster = (LocalCluster(n_workers=workers, threads_per_worker=1,
-                                dashboard_address=None) if scheduler in (None, "local")
-                   else None)
-        client = Client(cluster if cluster is not None else scheduler)
-        try:
-            futs = {client.submit(run_task, t, pure=False): t for t in tasks}
-            for fut in as_completed(list(futs)):
-                try:
-                    yield futs[fut], fut.result()
-                except Exception as err:  # noqa: BLE001
-                    yield futs[fut], err
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-        return
-    import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-        pending = {pool.submit(run_task, t): t for t in tasks}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                t = pending.pop(fut)
-                try:
-                    yield t, fut.result()
-                except Exception as err:  # noqa: BLE001
-                    yield t, err
+def _failed_line(iset: InstanceSet, task: Task, err: Exception) -> dict[str, Any]:
+    """A task that failed as a whole (it raised, its worker died): one failed row per
+    instance of its set, so that the solver's failure is counted where it happened. Never
+    written to ``solves.jsonl``: ``resume`` tries it again."""
+    kind = getattr(err, "kind", type(err).__name__)
+    a = iset.arrays
+    rows = [{"instance": i, "sequence": int(a["sequence"][i]), "step": int(a["step"][i]),
+             "cost": None, "failure": True, "status": f"task-error:{kind}",
+             "error": str(err)[:200], "time_ms": None} for i in range(iset.n)]
+    return {"key": task.key(iset.key), "set": iset.name, "set_dir": task.set_dir,
+            "set_key": iset.key, "cost_variant": iset.manifest["cost_variant"],
+            "planner": task.label, "mode": task.mode, "options": to_plain(task.opts),
+            "wall_s": None, "rows": rows, "task_failed": True}
 
 
 def compare(instances: str | Path | Sequence[str | Path], planners: Sequence[str],
@@ -338,13 +400,13 @@ def compare(instances: str | Path | Sequence[str | Path], planners: Sequence[str
             print(f"mpctrack: skipping {label}: {why}", file=sys.stderr)
             continue
         kept.append(label)
-        for iset in sets:  # fail on a bad label before any work
-            if name not in PEERS:
-                iset.formulation.planner_spec(name)
+    check_solvable(sets, kept)  # a label no set can be solved with: refused before any work
     planners = kept
     modes = ["cold"] + (["warm"] if opts.warm else [])
-    tasks = [Task(str(s.path), REFERENCE, "ref", opts) for s in sets]
-    tasks += [Task(str(s.path), lab, m, opts) for s in sets for lab in planners for m in modes]
+    plugins = tuple(registry.plugins())
+    tasks = [Task(str(s.path), REFERENCE, "ref", opts, plugins) for s in sets]
+    tasks += [Task(str(s.path), lab, m, opts, plugins) for s in sets for lab in planners
+              for m in modes]
     keys = {t: t.key(s.key) for s in sets for t in tasks if t.set_dir == str(s.path)}
     lines: list[dict[str, Any]] = []
     if out is not None:
@@ -355,11 +417,14 @@ def compare(instances: str | Path | Sequence[str | Path], planners: Sequence[str
             lines = [have[keys[t]] for t in tasks if keys[t] in have]
             tasks = [t for t in tasks if keys[t] not in have]
     failures = []
-    for task, res in _execute(tasks, executor, workers, scheduler):
+    by_path = {str(s.path): s for s in sets}
+    for task, res in execute_calls(run_task, tasks, executor, workers, scheduler):
         if isinstance(res, Exception):
-            failures.append((task, f"{type(res).__name__}: {res}"))
+            failures.append((task, str(res)))
             if progress:
-                print(f"[compare] {task.label} failed: {res}", file=sys.stderr)
+                print(f"[compare] {task.label} ({task.mode}) failed: {res}", file=sys.stderr)
+            if task.mode != "ref":  # every instance of the set: this solver's failure
+                lines.append(_failed_line(by_path[task.set_dir], task, res))
             continue
         lines.append(res)
         if out is not None:
@@ -369,6 +434,7 @@ def compare(instances: str | Path | Sequence[str | Path], planners: Sequence[str
                   f"{res['wall_s']:.1f} s", file=sys.stderr, flush=True)
     df = pd.DataFrame(compare_report.gaps(lines, opts.gap_shift))
     df.attrs["failures"] = [f"{t.label} ({t.mode}) on {t.set_dir}: {m}" for t, m in failures]
+    df.attrs["n_failed"] = compare_report.count_failed(df, failures)
     if out is not None:
         compare_report.write(df, Path(out), failures, figures)
     return df

@@ -71,8 +71,26 @@ def gaps(lines: Sequence[dict[str, Any]], shift: float = 1.0) -> list[dict[str, 
                     "ref_proven_b": proven_b, "ref_proven": src.startswith(("enum", "astar")),
                     "gap": gap, "time_ms": r.get("time_ms"), "iterations": r.get("iterations"),
                     "status": r.get("status"), "failure": bool(r.get("failure")),
-                    "nfz_violation_m": r.get("nfz_violation_m"), "zero_ref": ref <= ZERO})
+                    "error": r.get("error"), "nfz_violation_m": r.get("nfz_violation_m"),
+                    "zero_ref": ref <= ZERO})
     return rows
+
+
+ERROR_STATUS = ("exception:", "task-error:")  # a solve that raised, a task that failed whole
+
+
+def is_error(status: Any) -> bool:
+    """Whether a row's status is an error (the solver raised, or its whole task failed),
+    as opposed to a solver's own reported failure or fallback."""
+    return isinstance(status, str) and status.startswith(ERROR_STATUS)
+
+
+def count_failed(df: Any, failures: Sequence[Any] = ()) -> int:
+    """Failed tasks (``failures``) plus solves that raised inside a task that ran: the
+    run's exit status is non-zero when this is."""
+    raised = int(sum(str(s).startswith(ERROR_STATUS[0]) for s in df["status"])) if len(df) \
+        else 0
+    return len(failures) + raised
 
 
 def summary(df: Any) -> Any:
@@ -87,13 +105,16 @@ def summary(df: Any) -> Any:
         within = int(np.sum(gap <= WITHIN))
         sgm = max(0.0, float(np.exp(np.mean(np.log(np.where(fin, gap, 1e6) + SGM_SHIFT)))
                              - SGM_SHIFT))
+        tf = t[np.isfinite(t)]
         out.append({"cost_variant": cv, "set": s, "solver": _label(p, m), "n": len(g),
                     "gap_mean": float(np.mean(np.where(fin, gap, np.nan))) if fin.any()
                     else math.nan, "gap_sgm": sgm, "within_1pct": within / len(g),
                     "failures": float(g["failure"].mean()),
+                    "errors": int(sum(is_error(x) for x in g["status"])),
                     "nfz_violations": float((g["nfz_violation_m"].fillna(0) > 0).mean()),
-                    "time_med_ms": float(np.median(t)), "time_p95_ms": float(np.percentile(t, 95)),
-                    "within_per_ms": within / max(float(np.sum(t)), 1e-9)})
+                    "time_med_ms": float(np.median(tf)) if tf.size else math.nan,
+                    "time_p95_ms": float(np.percentile(tf, 95)) if tf.size else math.nan,
+                    "within_per_ms": within / max(float(np.sum(tf)), 1e-9)})
     return pd.DataFrame(out)
 
 
@@ -170,6 +191,13 @@ def render(df: Any, out: Path, failures: Sequence[Any] = (), figures: bool = Tru
              "the instance data; gap = (J − J_ref)/(J_ref + 1); J_ref = least of the certified "
              "references (enumeration, A*, multistart NLP) and every solver's own J_p.", ""]
     summ = summary(df)
+    n_failed = count_failed(df, failures)
+    if n_failed:
+        raised = n_failed - len(failures)
+        parts += [f"**{n_failed} failed**: {len(failures)} task(s) failed as a whole (each "
+                  f"counted as its solver's failure on every instance of its set) and "
+                  f"{raised} solve(s) raised an exception; every other result is kept. The "
+                  "run's exit status is 1.", ""]
     for cv in summ["cost_variant"].unique():
         parts += [f"## cost: {cv}", ""]
         sub = df[df["cost_variant"] == cv]
@@ -207,7 +235,8 @@ def render(df: Any, out: Path, failures: Sequence[Any] = (), figures: bool = Tru
             parts.append(f"![profile-{kind}-{cv}]({p.name})")
     parts.append("")
     if failures:
-        parts += ["## Failed tasks", ""] + [f"- {t.label} on {t.set_dir}: {m}" for t, m in failures]
+        parts += ["## Failed tasks", ""] + [f"- {t.label} ({t.mode}) on {t.set_dir}: {m}"
+                                            for t, m in failures]
     return "\n".join(parts) + "\n"
 
 
