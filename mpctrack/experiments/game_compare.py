@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from mpctrack.experiments.game_gambit import gambit_equilibria, gambit_game, gambit_missing
 from mpctrack.experiments.game_instances import GameSet, find_game_sets, load_games
 from mpctrack.games import (
     double_oracle_search,
@@ -240,49 +241,18 @@ def _utility(p: Problem) -> Answer:
 
 
 # ------------------------------------------------------------------ Gambit
-def gambit_missing() -> str | None:
-    """Why Gambit cannot run here (None when ``pygambit`` imports)."""
-    try:
-        import pygambit  # noqa: F401
-    except ImportError as err:
-        return f"pygambit is not installed ({err}); pip install pygambit"
-    return None
-
-
-def _gambit_game(A: np.ndarray, B: np.ndarray) -> Any:
-    import pygambit as gbt
-
-    return gbt.Game.from_arrays(A, B)
-
-
-def _profiles(game: Any, result: Any) -> list[tuple[np.ndarray, np.ndarray]]:
-    p1, p2 = list(game.players)
-    return [(np.array([float(eq[s]) for s in p1.strategies]),
-             np.array([float(eq[s]) for s in p2.strategies])) for eq in result.equilibria]
-
-
 def _gambit(method: str) -> Callable[[Problem, dict[str, Any]], Answer]:
     def solve(p: Problem, cache: dict[str, Any]) -> Answer:
-        import pygambit as gbt
-
         if method == "lp":
             Z = _zero_sum(p)
-            game = cache.setdefault("Z", _gambit_game(Z, -Z))
-            res = gbt.nash.lp_solve(game, rational=False)
+            profiles = gambit_equilibria(method, Z, -Z, cache, "Z")
         else:
-            game = cache.setdefault("AB", _gambit_game(p.A, p.B))
-            if method == "enumpure":
-                res = gbt.nash.enumpure_solve(game)
-            elif method == "lcp":
-                res = gbt.nash.lcp_solve(game, rational=False, stop_after=1)
-            else:
-                if min(p.A.shape) > ENUMMIXED_MAX:
-                    raise Skip(f"{p.A.shape} game: enummixed only up to {ENUMMIXED_MAX} "
-                               "strategies a side")
-                res = gbt.nash.enummixed_solve(game, rational=False)
-        profiles = _profiles(game, res)
+            if method == "enummixed" and min(p.A.shape) > ENUMMIXED_MAX:
+                raise Skip(f"{p.A.shape} game: enummixed only up to {ENUMMIXED_MAX} "
+                           "strategies a side")
+            profiles = gambit_equilibria(method, p.A, p.B, cache, "AB")
+        pure = sorted(q for q in (_pure_of(x, y) for x, y in profiles) if q is not None)
         if method == "enumpure":
-            pure = sorted(q for q in (_pure_of(x, y) for x, y in profiles) if q is not None)
             if len(pure) != len(profiles):
                 raise RuntimeError("enumpure returned a mixed profile")
             i, j = pure[0] if pure else least_regret_profile(p.A, p.B)
@@ -292,7 +262,6 @@ def _gambit(method: str) -> Callable[[Problem, dict[str, Any]], Answer]:
             raise RuntimeError(f"gambit {method} returned no equilibrium")
         x, y = profiles[0]
         value = float(x @ p.Z @ y) if p.Z is not None else None
-        pure = sorted(q for q in (_pure_of(a, b) for a, b in profiles) if q is not None)
         return Answer(x, y, "nash", value=value, pure=pure if method == "enummixed" else None,
                       equilibria=len(profiles))
     return solve
@@ -334,6 +303,13 @@ def solve_game(p: Problem, solvers: Sequence[str], limit: float | None = TIME_LI
     """One row per solver on ``p``; agreement with Gambit filled in when it ran."""
     rows, cache = [], {}
     tol = regret_tol(p.A, p.B)
+    build_ms = None
+    if any(s in GAMBIT for s in solvers):  # Gambit's games built once, outside the timing
+        t0 = time.perf_counter()
+        cache["AB"] = gambit_game(p.A, p.B)
+        if p.Z is not None:
+            cache["Z"] = gambit_game(p.Z, -p.Z)
+        build_ms = 1e3 * (time.perf_counter() - t0)
     for name in solvers:
         row: dict[str, Any] = {"solver": name, "status": None, "failed": False,
                                "skipped": None, "error": None, "time_ms": math.nan,
@@ -367,6 +343,8 @@ def solve_game(p: Problem, solvers: Sequence[str], limit: float | None = TIME_LI
                    pure=None if ans.pure is None else [list(q) for q in ans.pure],
                    pure_verified=pure_ok, equilibria=ans.equilibria,
                    played=_pure_of(ans.x, ans.y), **ans.extra)
+        if name in GAMBIT:
+            row["gambit_build_ms"] = build_ms
         rows.append(row)
     _agreement(rows)
     return rows
