@@ -142,6 +142,19 @@ TARGETS: dict[str, tuple[str, ...]] = {
     "mpctrack/experiments/report.py": ("mean_ci", "fmt", "summarize"),
     "mpctrack/reproduce/spec.py": ("_cell_records", "_total", "_min"),
     "mpctrack/reproduce/stats.py": ("paired_verdict",),
+    # the chapters' findings: what each table claims and how it decides it (issue 27)
+    "mpctrack/reproduce/ch4.py": ("_ranked", "_listing", "best_at", "worst_at", "decreasing",
+                                  "below_one_collapses"),
+    "mpctrack/reproduce/ch5.py": ("_astar_beats_greedy", "_prediction_helps", "_road_checks",
+                                  "_benefit", "_benefits", "_more_benefit", "_t54_derive",
+                                  "_benefit_grows", "_benefit_complex_over_simple",
+                                  "_less_loss"),
+    "mpctrack/reproduce/ch6.py": ("_above_random", "_best", "ranking", "fallback_shares",
+                                  "_beats", "_fewer_losses", "_pareto_lower"),
+    "mpctrack/reproduce/robustness.py": ("_paired", "costs_visibility", "_spiral_near_70",
+                                         "knowing_helps", "_no_incursion", "paired_effects"),
+    # the solver findings of the table-5.x reports (paired over identical instances)
+    "mpctrack/reproduce/solvers.py": ("_sets", "section", "_f", "derive_with"),
 }
 
 # One mutmut run per area, each with the fast tests aimed at its functions (test files, or
@@ -169,6 +182,13 @@ AREAS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "report": (("mpctrack/experiments/report.py", "mpctrack/reproduce/spec.py",
                 "mpctrack/reproduce/stats.py"),
                ("tests/test_stats.py", "tests/test_findings.py", "tests/test_report_layer.py")),
+    # each finding fed constructed runs where it must hold, be reversed, or sit just
+    # above / below the 5 % threshold (tests/verdict_samples.py)
+    "findings": (("mpctrack/reproduce/ch4.py", "mpctrack/reproduce/ch5.py",
+                  "mpctrack/reproduce/ch6.py", "mpctrack/reproduce/robustness.py"),
+                 ("tests/test_verdicts_ch4.py", "tests/test_verdicts_ch5.py",
+                  "tests/test_verdicts_ch6.py", "tests/test_verdicts_robustness.py")),
+    "solver_findings": (("mpctrack/reproduce/solvers.py",), ("tests/test_verdicts_solvers.py",)),
 }
 
 # every test file any area runs (the default of --test-files, for reference)

@@ -11,9 +11,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import verdict_samples as vs
+from scipy import stats
 
 from mpctrack.reproduce import ch5
-from mpctrack.reproduce.spec import tables
+from mpctrack.reproduce.spec import Samples, tables
 from mpctrack.reproduce.stats import HOLDS, REVERSED, UNCLEAR, Verdict
 
 VIS_IS = "score_thesis_flags"
@@ -128,15 +129,19 @@ NOISE2 = np.array([-0.003, 0.007, -0.002, 0.001, -0.003])  # a second zero-mean 
 
 
 def _benefit_samples(col: str, benefit: dict[str, np.ndarray]):
-    """V_is(prediction) = 150 + 7·seed; V_is(no prediction) = that + benefit[world][seed]
-    in column ``col`` (every other column: benefit 0)."""
+    """V_is(prediction) = 150·(1 + world index) + 7·seed; V_is(no prediction) = that +
+    benefit[world][seed] in column ``col`` (every other column: benefit 0)."""
+    return vs.samples(T54, _value_of(col, benefit))
+
+
+def _value_of(col: str, benefit: dict[str, np.ndarray]):
     def value(key, s):
         world, kind = key[0].split(" · ")
-        v = 150.0 + 7.0 * s
+        v = 150.0 * (1 + WORLDS.index(world.lower())) + 7.0 * s  # each world its own level
         if kind == "no prediction" and key[1] == col:
             v += float(benefit[world.lower()][s])
         return {VIS_IS: v}
-    return vs.samples(T54, value)
+    return value
 
 
 def _make54(k: int):
@@ -243,3 +248,50 @@ def test_table_5_4_derived_rows_by_hand() -> None:
     assert "| complex | 159.9 | 4.00 | 102.8 | 4.00 |" in lines
     assert lines[8] == "Greedy − A* score, derived from Tables 5.1–5.3 (what the caption says):"
     assert len(lines) == 4 + 3 + 5 + 3
+
+
+def test_benefits_pair_the_seeds_each_world_ran() -> None:
+    """A world whose no-prediction cell lacks seed 0 has benefits for seeds 1-4 only;
+    the comparison of two worlds then pairs their benefit lists in order (the worlds
+    differ, so the pairing is nominal) on the shorter length."""
+    b_s = np.array([10.0, 11.0, 13.0, 12.0, 15.0])
+    b_c = np.array([99.0, 20.0, 24.0, 21.0, 27.0])  # seed 0 will be missing
+    recs = [r for r in vs.records(T54, _value_of("A*", {"simple": b_s, "medium": b_s + 5.0,
+                                                        "complex": b_c}))
+            if not (r["planner"] == "astar-none" and r["formulation"] == "ch5-road-complex"
+                    and r["seed"] == 0)]
+    text, v = _make54(1)(Samples(T54, recs))
+    d = b_c[1:] - b_s[:4]
+    assert v.n == 4 and v.diff == pytest.approx(float(d.mean()))
+    assert v.p == pytest.approx(float(stats.ttest_1samp(d, 0.0).pvalue))
+    # the statement's benefit is a difference of the cells' own means: the no-prediction
+    # mean over seeds 1-4 carries their level 7·2.5 against the prediction cell's 7·2
+    assert text.endswith(f"({b_c[1:].mean() + 7.0 * 0.5:.2f} vs {b_s.mean():.2f})")
+    # the benefit of the world missing a seed is measured on the seeds it has: medium
+    # (5 above simple on every seed, exact) then complex − medium on 4 pairs, which decides
+    _, v = _make54(2)(Samples(T54, recs))
+    d = b_c[1:] - (b_s[:4] + 5.0)
+    assert v.n == 4 and v.diff == pytest.approx(float(d.mean()))
+
+
+def test_table_5_4_derived_text_in_full() -> None:
+    benefit = {"simple": 1.0, "medium": 2.0, "complex": 3.0}
+
+    def value(key, s):
+        world, kind = key[0].split(" · ")
+        v = {"Greedy": 110.0, "A*": 100.0}.get(key[1], 0.0)
+        return {VIS_IS: v + (benefit[world.lower()] if kind == "no prediction" else 0.0)}
+    assert T54.derive(vs.samples(T54, value)) == "\n".join([
+        "Benefit of prediction, V_is(no prediction) − V_is(prediction), thesis flags reading "
+        "— what the thesis's Table 5.4 prints:", "",
+        "| road network | Greedy thesis | Greedy ours | A* thesis | A* ours |",
+        "|---|---|---|---|---|",
+        "| simple | 34.0 | 1.00 | 27.5 | 1.00 |",
+        "| medium | 50.5 | 2.00 | 64.9 | 2.00 |",
+        "| complex | 14.2 | 3.00 | 71.3 | 3.00 |", "",
+        "Greedy − A* score, derived from Tables 5.1–5.3 (what the caption says):", "",
+        "| road network | with prediction thesis | ours | without prediction thesis | ours |",
+        "|---|---|---|---|---|",
+        "| simple | 15.0 | 10.00 | 21.5 | 10.00 |",
+        "| medium | 12.0 | 10.00 | -0.4 | 10.00 |",
+        "| complex | 159.9 | 10.00 | 102.8 | 10.00 |"])

@@ -256,3 +256,22 @@ def test_no_nash_plays_no_fallback_line() -> None:
     spec = tables()["table-6.1"]
     text = spec.derive(vs.samples(spec, vs.shifted(VIS, {})))
     assert text.splitlines()[-1].startswith("- Ranking, ")
+
+
+def test_a_ranking_on_too_few_seeds_is_by_means_only() -> None:
+    """A step on under 3 paired seeds is not decided ('·', no p-value) and the line is then
+    a ranking by means, with the fewest pairs of any step; decided steps keep their sign."""
+    spec = tables()["table-6.3"]
+    row = "medium density"
+    up = {"Minimax": 0.3, "Nash": 0.2, "Utility max": 0.1}
+    recs = vs.records(spec, vs.shifted(VIS, {(row, c): v for c, v in up.items()}), seeds=3)
+    recs = [r for r in recs if not (r["formulation"] == "ch6-medium" and r["planner"] == "nash"
+                                    and r["seed"] == 2)]  # Nash: 2 seeds
+    line = spec.derive(Samples(spec, recs)).splitlines()[0]
+    m3 = float(np.mean([vs.base(s) for s in range(3)]))
+    m2 = float(np.mean([vs.base(s) for s in range(2)]))
+    rest = [c for c in spec.columns if c not in up]
+    assert line == (f"- Ranking by means, {row} (too small to decide, n = 2): Minimax "
+                    f"{m3 + 0.3:.1%} · Nash {m2 + 0.2:.1%} · Utility max {m3 + 0.1:.1%} > "
+                    f"{rest[0]} {m3:.1%} (p 0) "
+                    + " ".join(f"≈ {c} {m3:.1%} (p 1)" for c in rest[1:]))

@@ -141,3 +141,11 @@ def test_paired_effects_by_hand() -> None:
     assert eff[(ASTAR, "7 m/s")][2] == 0
     eff = rb.paired_effects(recs, "score")
     assert eff[(SPIRAL, "7 m/s noisy")][2] == 0
+
+
+def test_plain_means_lower_is_better() -> None:
+    means = {("r", "a"): {VIS: 0.4}, ("r", "b"): {VIS: 0.5}, ("r", "c"): {VIS: 0.5}}
+    assert rb._paired(means, ("r", "a"), ("r", "b"), VIS, "lower") is True
+    assert rb._paired(means, ("r", "b"), ("r", "a"), VIS, "lower") is False
+    assert rb._paired(means, ("r", "b"), ("r", "c"), VIS, "lower") is False
+    assert rb._paired(means, ("r", "b"), ("r", "c"), VIS, "higher") is False

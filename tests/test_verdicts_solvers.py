@@ -16,6 +16,7 @@ from scipy import stats
 from mpctrack.experiments import compare as compare_mod
 from mpctrack.experiments import compare_report
 from mpctrack.reproduce import solvers
+from mpctrack.reproduce.spec import tables
 
 FORM, SUFFIX, LABEL = "ch5-road-simple", "pred", "Road + target prediction"
 A, N, R = "astar-pred", "nmpc-pred", "nmpc-pred[solver=rti]"
@@ -55,8 +56,11 @@ def fake(monkeypatch, tmp_path):
 
     def compare(sets, planners, out, opts):
         state["calls"].append(([str(s) for s in sets], list(planners), opts))
-        df = pd.DataFrame(compare_report.gaps(state["lines"]))
-        df.attrs["failures"] = list(state["failures"])
+        lines, failures = state.get("per_call", {}).get(len(state["calls"]) - 1, (
+            state["lines"], state["failures"]))
+        df = pd.DataFrame(compare_report.gaps(lines))
+        if failures is not None:
+            df.attrs["failures"] = list(failures)
         return df
     monkeypatch.setattr(compare_mod, "compare", compare)
     return state
@@ -141,17 +145,79 @@ def test_derive_is_quick_only_when_every_run_had_the_quick_duration(fake) -> Non
     a = np.array([10.0, 12.0, 14.0, 16.0, 18.0])
     fake["lines"] = _lines({A: a, N: a - 1.0, R: a})
 
-    class FakeSamples(dict):
-        def values(self, key, metric):
-            return self[key]
+    spec = tables()["table-5.2"]
+
+    def runs(duration):
+        return vs.samples(spec, lambda key, seed: {"duration_s": duration(key, seed)})
 
     derive = solvers.derive_with(ROWS, 150.0)
-    derive(FakeSamples({("r", "c"): [150.0, 150.0], ("r", "d"): [float("nan")]}))
-    assert fake["calls"][-1][2].multistart == 0  # quick
-    derive(FakeSamples({("r", "c"): [150.0, 3600.0]}))
-    assert fake["calls"][-1][2].multistart == 8  # full
-    solvers.derive_with(ROWS, None)(FakeSamples({("r", "c"): [150.0]}))
+    first = next(iter(spec.cells))
+    derive(runs(lambda key, seed: 150.0 if key != first or seed else float("nan")))
+    assert fake["calls"][-1][2].multistart == 0  # quick (a missing duration aside)
+    derive(runs(lambda key, seed: 150.0 if key != first or seed else 3600.0))
+    assert fake["calls"][-1][2].multistart == 8  # one long run: full
+    solvers.derive_with(ROWS, None)(runs(lambda key, seed: 150.0))
     assert fake["calls"][-1][2].multistart == 8
+
+
+def test_the_whole_section_by_hand(fake) -> None:
+    """Two cost variants in the order compare gives them (not sorted), the summary rows
+    (within 1 % and failure shares), both findings per variant, the failures of every row."""
+    a = np.array([10.0, 12.0, 14.0, 16.0, 18.0])
+    thesis = _lines({A: a, N: a, R: a + 1.0}, "thesis")
+    for r in thesis[1]["rows"][:3]:  # A* flags 3 of its 5 answers as failures
+        r["failure"] = True
+    nonflat = _lines({A: a + 1.0, N: a, R: a}, "nonflat")
+    fake["per_call"] = {0: (thesis + nonflat, ["first row: x"]),
+                        1: ([], ["second row: y"])}
+    text = solvers.section(ROWS, quick=False)
+    f = solvers._f
+    rows = [f"| {LABEL} | thesis | {A} | 5 | 0 | 100 % | 60 % | 3 |",
+            f"| {LABEL} | thesis | {N} | 5 | 0 | 100 % | 0 % | 3 |",
+            f"| {LABEL} | thesis | {R} | 5 | {f(float(np.mean(1.0 / (a + 1.0))))} | 0 % | 0 % "
+            "| 3 |",
+            f"| {LABEL} | nonflat | {A} | 5 | {f(float(np.mean(1.0 / (a + 1.0))))} | 0 % | "
+            "0 % | 3 |",
+            f"| {LABEL} | nonflat | {N} | 5 | 0 | 100 % | 0 % | 3 |",
+            f"| {LABEL} | nonflat | {R} | 5 | 0 | 100 % | 0 % | 3 |"]
+    assert text == "\n".join([
+        "### Solvers on identical instances", "",
+        "Every solver's exact J_p (eq. 5.11) on the same frozen decision points of the row's "
+        "A* closed loop (cold solves); gap against the certified reference (see `mpctrack "
+        "compare`). Solver findings are decided here, paired over the instances (Δ = mean J_p "
+        "difference, positive when the finding holds).", "",
+        "| row | cost | solver | n | gap mean | within 1 % | failures | time med ms |",
+        "|---|---|---|---|---|---|---|---|", *rows, "",
+        f"- ≈ NMPC ≤ A* on J_p ({LABEL}, thesis cost): Δ = 0 [0, 0], n = 5 instances, "
+        "exact (all pairs equal)",
+        f"- ✔ converged NMPC ≤ RTI on J_p ({LABEL}, thesis cost): Δ = 1 [1, 1], n = 5 "
+        "instances, exact (all pairs equal)",
+        f"- ✔ NMPC ≤ A* on J_p ({LABEL}, nonflat cost): Δ = 1 [1, 1], n = 5 instances, "
+        "exact (all pairs equal)",
+        f"- ≈ converged NMPC ≤ RTI on J_p ({LABEL}, nonflat cost): Δ = 0 [0, 0], n = 5 "
+        "instances, exact (all pairs equal)", "",
+        "Failed solver runs:", "", "- first row: x", "- second row: y", ""])
+
+
+def test_rows_without_sets_or_results_are_skipped_not_the_end(fake, tmp_path) -> None:
+    """A row with no shipped set, or whose compare returned nothing, does not stop the
+    rows after it; a frame without a failures list is no failure."""
+    a = np.array([10.0, 12.0, 14.0, 16.0, 18.0])
+    rows = (("no sets", "ch5-nowhere", "pred"), ("empty", FORM, "none"), ROWS[0])
+    fake["per_call"] = {0: ([], None), 1: (_lines({A: a, N: a - 1.0, R: a}), None)}
+    text = solvers.section(rows, quick=False)
+    assert len(fake["calls"]) == 2
+    assert f"- ✔ NMPC ≤ A* on J_p ({LABEL}, thesis cost)" in text
+    assert "Failed solver runs:" not in text
+
+
+def test_nmpc_failing_as_a_whole_leaves_both_findings_unmeasured(fake) -> None:
+    a = np.array([10.0, 12.0, 14.0, 16.0, 18.0])
+    fake["lines"] = _lines({A: a, R: a})
+    lines = solvers.section(ROWS, quick=True).splitlines()
+    for text in ("NMPC ≤ A*", "converged NMPC ≤ RTI"):
+        assert (f"- ≈ {text} on J_p ({LABEL}, thesis cost): not measured (a solver failed, "
+                "below)") in lines
 
 
 def test_number_format() -> None:
