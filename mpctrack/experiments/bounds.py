@@ -75,7 +75,7 @@ import numpy as np
 from mpctrack.costs.thesis import DIST_FLOOR
 from mpctrack.dynamics.models import arc_step, turn_rate
 
-BOUND_BOXES = 20000  # default budget of box evaluations per instance
+BOUND_BOXES = 100000  # default budget of box evaluations per instance (≲ 5 s CPU)
 BOUND_TOL = 0.01  # default stopping tolerance of the branch-and-bound (that of certified)
 SAFE_ABS, SAFE_REL = 1e-9, 1e-12  # widening of every distance bound against rounding
 GL_X, GL_W = np.polynomial.legendre.leggauss(8)  # exact for σ·e^{iωσ} to ~1e-16 (|ω·δT| < 2)
@@ -98,6 +98,7 @@ class BoundProblem:
     def __init__(self, ev: Any, i: int) -> None:
         iset, ac, c = ev.iset, ev.ac, ev.cost
         self.ev, self.i = ev, i
+        self.stage = ev.stage(i)
         self.n, self.dt, self.v = iset.horizon, iset.step_s, ac.speed
         self.state = np.asarray(iset.arrays["state"][i], float)
         self.w = ev.weights
@@ -132,22 +133,26 @@ class BoundProblem:
         self.sens = (self.w[:, None] * self.lip).sum(axis=0)  # (J,) branching weights
 
     def _centres(self, om: np.ndarray) -> np.ndarray:
-        """Positions (B, N, 2) of the arcs at turn rates ``om`` (B, N)."""
+        """States (x, y, ψ) (B, N, 3) along the arcs at turn rates ``om`` (B, N)."""
         x = np.full(len(om), self.state[0])
         y = np.full(len(om), self.state[1])
         psi = np.full(len(om), self.state[2])
-        out = np.empty((*om.shape, 2))
+        out = np.empty((*om.shape, 3))
         for k in range(self.n):
             x, y, psi = arc_step(x, y, psi, om[:, k], self.v, self.dt)
             x, y = x + self.drift[0], y + self.drift[1]
-            out[:, k, 0], out[:, k, 1] = x, y
+            out[:, k, 0], out[:, k, 1], out[:, k, 2] = x, y, psi
         return out
 
     def bound(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """LB of J_p over each box [lo, hi] (B, N) of turn rates, and its centre path."""
+        """LB of J_p over each box [lo, hi] (B, N) of turn rates, and J_p at its centre
+        (the arcs of the centre's turn rates; a screen for the incumbent, re-costed exactly
+        by :func:`lower_bound` before use)."""
         v, dt, n = self.v, self.dt, self.n
         oc, r = 0.5 * (lo + hi), 0.5 * (hi - lo)
-        cen = self._centres(oc)  # (B, K, 2)
+        states = self._centres(oc)
+        j_c = self.stage(states, np.arange(n)) @ self.w
+        cen = states[..., :2]  # (B, K, 2)
         a = self.anchors[None]  # (1, K, M, 2)
         # --- Lipschitz disc around the centre path
         rad = v * dt * dt * (r @ self.lip.T)  # (B, K)
@@ -186,7 +191,7 @@ class BoundProblem:
         terms = self._term_lb(dmin, dmax)  # (B, K, M)
         lb = terms.sum(-1) @ self.w
         lin = self._linear_lb(oc, r, rad, diff, dc, dmin, dmax, terms)
-        return np.maximum(lb, lin), oc
+        return np.maximum(lb, lin), j_c
 
     def _linear_lb(self, oc: np.ndarray, r: np.ndarray, rad: np.ndarray, diff: np.ndarray,
                    dc: np.ndarray, dmin: np.ndarray, dmax: np.ndarray, terms: np.ndarray
@@ -349,26 +354,26 @@ def _sq_min(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def lower_bound(bp: BoundProblem, ub: float, shift: float = 1.0, tol: float = BOUND_TOL,
-                max_boxes: int = BOUND_BOXES, batch: int = 32) -> Bounded:
+                max_boxes: int = BOUND_BOXES, batch: int = 128) -> Bounded:
     """Branch-and-bound lower bound of J_p over continuous bank sequences (module doc)."""
     lo0, hi0 = bp.root
-    lbs, cen = bp.bound(lo0[None], hi0[None])
+    lbs, jc = bp.bound(lo0[None], hi0[None])
     best_banks = None
     boxes = 1
     store_lo, store_hi = [lo0], [hi0]
     heap = [(float(lbs[0]), 0)]
 
-    def incumbent(om: np.ndarray) -> None:
+    def incumbent(lo: np.ndarray, hi: np.ndarray, jc: np.ndarray) -> None:
         nonlocal ub, best_banks
-        if not bp.exact_centres:
+        k = int(np.argmin(jc))
+        if not bp.exact_centres or not jc[k] < ub:
             return
-        for o in om:
-            banks = bp.banks_of(o)
-            j, _ = bp.ev.cost_of_banks(bp.i, banks)
-            if j < ub:
-                ub, best_banks = j, banks
+        banks = bp.banks_of(0.5 * (lo[k] + hi[k]))
+        j, _ = bp.ev.cost_of_banks(bp.i, banks)  # the flown plan's exact J_p
+        if j < ub:
+            ub, best_banks = j, banks
 
-    incumbent(cen[np.argsort(lbs)[:1]])
+    incumbent(lo0[None], hi0[None], jc)
     while heap and boxes < max_boxes and heap[0][0] < ub - tol * max(abs(ub), shift):
         take = []
         while heap and len(take) < batch and heap[0][0] < ub - tol * max(abs(ub), shift):
@@ -382,9 +387,9 @@ def lower_bound(bp: BoundProblem, ub: float, shift: float = 1.0, tol: float = BO
         lo_b, hi_b = lo.copy(), hi.copy()
         lo_b[np.arange(len(take)), j] = mid
         clo, chi = np.concatenate([lo_a, lo_b]), np.concatenate([hi_a, hi_b])
-        lbs, cen = bp.bound(clo, chi)
+        lbs, jc = bp.bound(clo, chi)
         boxes += len(clo)
-        incumbent(cen[np.argsort(lbs)[:2]])
+        incumbent(clo, chi, jc)
         for k in range(len(clo)):
             if lbs[k] < ub:
                 store_lo.append(clo[k])
