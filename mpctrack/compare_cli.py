@@ -40,10 +40,16 @@ def add_parsers(add: Any) -> None:
     i.add_argument("--out", default="instances")
     i.add_argument("--shipped", action="store_true",
                    help="build the sets of every table-4.x/5.x row with a predictive planner")
-    c = add("compare", help="every planner on the same instance sets: gaps, profiles")
+    i.add_argument("--games", action="store_true",
+                   help="freeze the board games a ch. 6 formulation poses (payoff matrices of "
+                        "both players) instead of decision points; --out is the set directory")
+    c = add("compare", help="every planner on the same instance sets: gaps, profiles; every "
+                            "game solver on the same frozen games")
     c.add_argument("instances", nargs="+", help="instance set directories (or their parents)")
-    c.add_argument("--planners", required=True,
-                   help="comma-separated variants, e.g. astar-pred,nmpc-pred[solver=rti],do-mpc")
+    c.add_argument("--planners",
+                   help="comma-separated variants, e.g. astar-pred,nmpc-pred[solver=rti],do-mpc "
+                        "(required for decision-point sets; for game sets the game solvers, "
+                        "default all)")
     c.add_argument("--warm", action="store_true", help="also solve warm along each sequence")
     c.add_argument("--repeats", type=_positive_int("--repeats"), default=3)
     c.add_argument("--out", default="runs/compare")
@@ -97,6 +103,8 @@ def cmd_instances(args: argparse.Namespace) -> int:
     from mpctrack.problem.load import find_formulation
     from mpctrack.sim.build import load_formulation
 
+    if args.games:
+        return _instances_games(args)
     opts = InstanceOptions(args.count, args.sequences, args.seed, args.duration, args.w_track)
     if args.shipped:
         pairs = _shipped_sources()
@@ -115,11 +123,44 @@ def cmd_instances(args: argparse.Namespace) -> int:
     return 0
 
 
+def _instances_games(args: argparse.Namespace) -> int:
+    """``instances FORMULATION --games``: freeze the board games it poses (issue 24.4)."""
+    from mpctrack.experiments.game_instances import freeze_games
+
+    if args.shipped or not args.formulation:
+        raise FormulationError(ARGS, "--games", "name one ch. 6 formulation (not --shipped)")
+    kw = {"planner": args.planner} if args.planner else {}
+    path = freeze_games(args.formulation, count=args.count, out=Path(args.out), seed=args.seed,
+                        **kw)
+    print(f"{path}: {args.count} games frozen from {args.formulation}")
+    return 0
+
+
+def _compare_games(args: argparse.Namespace) -> int:
+    """``compare`` on frozen game sets: every game solver (or ``--planners``), Gambit beside
+    them when installed; exit 1 when a solver task failed."""
+    from mpctrack.experiments.game_compare import compare_games
+
+    solvers = [x for x in split_top(args.planners) if x] if args.planners else None
+    df, n_failed = compare_games([Path(p) for p in args.instances], out=Path(args.out),
+                                 solvers=solvers, workers=args.workers)
+    print(f"{len(df)} game solves; {n_failed} failed solver tasks")
+    print(f"report: {Path(args.out) / 'report.md'}", file=sys.stderr)
+    return 1 if n_failed else 0
+
+
 def cmd_compare(args: argparse.Namespace) -> int:
     from mpctrack.experiments.compare import CompareOptions, compare
     from mpctrack.experiments.compare_report import summary
+    from mpctrack.experiments.game_instances import is_game_set
 
-    labels = [x for x in split_top(args.planners) if x]
+    games = [is_game_set(p) for p in args.instances]
+    if all(games):
+        return _compare_games(args)
+    if any(games):
+        raise FormulationError(ARGS, "instances", "game sets and decision-point sets are "
+                               "compared separately (one kind per command)")
+    labels = [x for x in split_top(args.planners or "") if x]
     if not labels:
         raise FormulationError(ARGS, "--planners", "name at least one planner")
     opts = CompareOptions(repeats=args.repeats, warm=args.warm)

@@ -213,3 +213,39 @@ def test_tracking_term_is_the_v_shape_in_both_namespaces() -> None:
     f = casadi.Function("f", [sx, sy], [tracking_cost(sx, sy, 0.0, 0.0, 65.0, 1.0, CASADI)])
     smooth = np.array([float(f(a, b)) for a, b in zip(x, y, strict=True)])
     assert np.all(smooth >= np.abs(d - 65.0) - 1e-9) and np.all(smooth <= np.abs(d - 65.0) + 1.0)
+
+
+def test_game_sets_are_wired_to_the_game_modules(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                 capsys: pytest.CaptureFixture) -> None:
+    """``instances F --games`` calls freeze_games and ``compare`` on game sets calls
+    compare_games (issue 24.4, modules of their own; stand-ins record the calls), exit 1
+    when a solver task failed; game and decision-point sets are not mixed."""
+    from mpctrack.cli import main
+    from mpctrack.experiments import game_compare, game_instances
+
+    calls: list[tuple[str, tuple, dict]] = []
+
+    def freeze(*a, **kw):  # noqa: ANN002, ANN003, ANN202
+        calls.append(("freeze", a, kw))
+        kw["out"].mkdir(parents=True)
+        return kw["out"]
+
+    def solve(*a, **kw):  # noqa: ANN002, ANN003, ANN202
+        calls.append(("compare", a, kw))
+        return pd.DataFrame({"solver": ["x", "y"]}), len(calls) - 2
+
+    monkeypatch.setattr(game_instances, "freeze_games", freeze)
+    monkeypatch.setattr(game_compare, "compare_games", solve)
+    monkeypatch.setattr(game_instances, "is_game_set", lambda p: Path(p).name == "g")
+    out = tmp_path / "g"
+    assert main(["instances", "ch6-high", "--games", "--count", "7", "--out", str(out),
+                 "--seed", "3"]) == 0
+    assert calls[-1] == ("freeze", ("ch6-high",), {"count": 7, "out": out, "seed": 3})
+    assert main(["compare", str(out), "--out", str(tmp_path / "r"), "--workers", "1"]) == 0
+    assert calls[-1] == ("compare", ([out],), {"out": tmp_path / "r", "solvers": None,
+                                                "workers": 1})
+    assert main(["compare", str(out), "--planners", "lp,tabu", "--out", str(tmp_path / "r")]) == 1
+    assert calls[-1][2]["solvers"] == ["lp", "tabu"]
+    capsys.readouterr()
+    assert main(["compare", str(out), str(tmp_path), "--planners", "a3"]) == 2
+    assert "compared separately" in capsys.readouterr().err
