@@ -130,6 +130,11 @@ def report(df: Any, sets: Sequence[Any], solvers: Sequence[str], gambit_missing:
             markdown_table(["solver", "games", "solved", "failed", "skipped", "regret mean",
                             "regret median", "regret max", "eq.", "time med ms",
                             "time p90 ms"], solver_summary(df, solvers)), ""]
+    if "gambit_build_ms" in df and df["gambit_build_ms"].notna().any():
+        b = df[df["gambit_build_ms"].notna()].drop_duplicates(["set", "game"])[
+            "gambit_build_ms"].astype(float)
+        out += [f"Gambit's games (A, B) and (Z, −Z) are built once a game, outside its "
+                f"timings: median {_f(b.median())} ms, max {_f(b.max())} ms a game.", ""]
     head, rows = time_by_size(df, solvers)
     out += ["## Time against board size", "",
             "Median wall ms of each solver's call by game size (pursuer × evader "
