@@ -221,3 +221,13 @@ def test_reproduce_section_on_shipped_sets(tmp_path: Path, monkeypatch: pytest.M
     if GAMBIT:
         assert "✔ every pure equilibrium the package reports is one of Gambit's" in text
         assert "✔ every zero-sum value equals Gambit's lp to 1e-6" in text
+
+
+def test_process_pool_gives_the_serial_numbers(tmp_path: Path) -> None:
+    s = write_random_set(tmp_path / "set", k=4)
+    names = ["tabu-nash", "pure-enum", "double-oracle", "minimax"]
+    cols = ["game", "solver", "status", "regret", "value", "pure", "played", "failed"]
+    serial, f1 = compare_games([s], tmp_path / "a", names, workers=1)
+    pool, f2 = compare_games([s], tmp_path / "b", names, workers=2)
+    assert f1 == f2 == 0
+    assert serial[cols].to_json() == pool[cols].to_json()
