@@ -11,11 +11,17 @@ them, otherwise the saved ones are re-used). Each QP
 
     min ½ xᵀHx + gᵀx   s.t.  lbx ≤ x ≤ ubx,  lba ≤ Ax ≤ uba
 
-is solved by every CasADi conic plugin that ``casadi.has_conic`` reports (from the same
-warm start the RTI step gave its QP solver) and by an independent reference: cvxpy with
-Clarabel at tolerance 1e-10. An answer **agrees** when the plugin reports success, it is
-feasible to ``FEAS_TOL`` = 1e-6 (absolute, bounds and constraint rows alike) and its
-objective is within ``OBJ_RTOL`` of the reference's: |f − f_ref| ≤ OBJ_RTOL·max(1, |f_ref|).
+is solved by every CasADi conic plugin of :data:`PLUGINS` that ``casadi.has_conic`` reports,
+with its shipped options (printing off; osqp as the ``nmpc`` planner sets it; hpipm also
+with ``inf = 1e4``), from the same warm start the RTI step gave its QP solver, each plugin
+in child processes (a crash, as hpipm's segfault on the condensed QPs, is that QP's
+reported failure and the child restarts after it); and by an independent reference: cvxpy
+with Clarabel at tolerance 1e-10. Times are the wall time of the Function call
+(``time_ms``, CasADi's input conversion included alike for every plugin).
+
+An answer **agrees** when the plugin reports success, it is feasible to ``FEAS_TOL`` = 1e-6
+(absolute, bounds and constraint rows alike) and its objective is within ``OBJ_RTOL`` of
+the reference's: |f − f_ref| ≤ OBJ_RTOL·max(1, |f_ref|), OBJ_RTOL = 1e-4.
 A reported success that is not an agreement is an **unreported failure**; a reported failure
 (status, exception, or a solver that cannot be built for the QP's structure) is a **reported
 failure**. QPs whose reference is not optimal or not feasible to FEAS_TOL are left out of
@@ -59,7 +65,7 @@ PLUGINS = ("qrqp", "piqp", "hpipm", "hpipm-inf1e4", "daqp", "proxqp", "osqp", "h
            "qpoases", "ipqp")
 # a label with a dash is a plugin with other options: hpipm replaces infinite bounds by its
 # option inf (1e8 by default), and with 1e8 it stops at its iteration limit on every QP with
-# one-sided NFZ rows (measured: 0 of 25 ch5-road-simple-ms QPs; 25 of 25 with 1e4)
+# one-sided NFZ rows (measured: 1 of 100 ch5-road-simple-ms QPs; 100 of 100 with 1e4)
 VARIANT_OPTIONS: dict[str, dict[str, Any]] = {"hpipm-inf1e4": {"inf": 1e4}}
 DATA = HERE / "data"
 LIE_PATH = HERE.parent / "tests" / "data" / "qrqp_lie.npz"
