@@ -155,6 +155,16 @@ TARGETS: dict[str, tuple[str, ...]] = {
                                          "knowing_helps", "_no_incursion", "paired_effects"),
     # the solver findings of the table-5.x reports (paired over identical instances)
     "mpctrack/reproduce/solvers.py": ("_sets", "section", "_f", "derive_with"),
+    # the game solvers' answer checks: general-sum equilibria and the zero-sum form
+    "mpctrack/games/solvers/bimatrix.py": ("_tol", "equilibrium_gaps", "_verified"),
+    "mpctrack/games/solvers/strategic.py": ("_double_centre", "additive_residual",
+                                            "zero_sum_equivalent", "_is_equilibrium",
+                                            "bimatrix_equilibrium"),
+    # compare: solver labels, references' certification and gap bound, gaps, the summary
+    # and the profiles' data
+    "mpctrack/experiments/compare.py": ("parse_label",),
+    "mpctrack/experiments/references.py": ("certify", "gap_bound"),
+    "mpctrack/experiments/compare_report.py": ("_label", "gaps", "summary", "profiles"),
 }
 
 # One mutmut run per area, each with the fast tests aimed at its functions (test files, or
@@ -178,7 +188,8 @@ AREAS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                 "tests/test_search.py::test_astar_equals_exhaustive_enumeration",
                 "tests/test_costs.py::test_scene_near_keeps_every_cost")),
     "zero_sum": (("mpctrack/games/solvers/zero_sum.py",),
-                 ("tests/test_games_solvers.py", "tests/test_mutation_kills.py")),
+                 ("tests/test_games_solvers.py", "tests/test_mutation_kills.py",
+                  "tests/test_zero_sum_tolerance.py")),
     "report": (("mpctrack/experiments/report.py", "mpctrack/reproduce/spec.py",
                 "mpctrack/reproduce/stats.py"),
                ("tests/test_stats.py", "tests/test_findings.py", "tests/test_report_layer.py")),
@@ -189,6 +200,14 @@ AREAS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                  ("tests/test_verdicts_ch4.py", "tests/test_verdicts_ch5.py",
                   "tests/test_verdicts_ch6.py", "tests/test_verdicts_robustness.py")),
     "solver_findings": (("mpctrack/reproduce/solvers.py",), ("tests/test_verdicts_solvers.py",)),
+    # nashpy's answers and the fallback's perturbed just inside / outside each tolerance
+    "game_checks": (("mpctrack/games/solvers/bimatrix.py", "mpctrack/games/solvers/strategic.py"),
+                    ("tests/test_game_tolerances.py", "tests/test_bimatrix.py",
+                     "tests/test_games_mixed.py::test_bimatrix_equilibrium_is_a_nash_point")),
+    # a two-instance, two-solver compare computed by hand
+    "compare": (("mpctrack/experiments/compare.py", "mpctrack/experiments/references.py",
+                 "mpctrack/experiments/compare_report.py"),
+                ("tests/test_compare_handcomputed.py", "tests/test_compare_bounds.py")),
 }
 
 # every test file any area runs (the default of --test-files, for reference)

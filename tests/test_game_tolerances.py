@@ -1,0 +1,199 @@
+"""The game solvers' answer checks tested from both sides of their tolerances (issue 27):
+nashpy's answer perturbed (fault injection) 10 % inside or outside the bimatrix check
+(``tol`` = 1e-9·max(1, |A|, |B|), negative probabilities, sums), the general-sum fallback's
+1e-6 check, and the strategically-zero-sum test's ``rtol``, each computed by hand.
+
+Game G: A = [[2, −1], [−1, 1]], B = −A (zero-sum), x* = y* = (0.4, 0.6). With
+x = x* + ε(1, −1), y = y*: A·y = (0.2, 0.2), so the row gap is 0; xᵀB = −(0.2 + 3ε,
+0.2 − 2ε), xᵀBy = −0.2, so the column gap is 2ε.
+"""
+
+from __future__ import annotations
+
+import nashpy
+import numpy as np
+import pytest
+
+from mpctrack.games.solvers import bimatrix
+from mpctrack.games.solvers.bimatrix import equilibrium_gaps, lemke_howson
+from mpctrack.games.solvers.strategic import (
+    additive_residual,
+    bimatrix_equilibrium,
+    zero_sum_equivalent,
+)
+
+A = np.array([[2.0, -1.0], [-1.0, 1.0]])
+B = -A
+STAR = np.array([0.4, 0.6])
+INSIDE, OUTSIDE = 0.9, 1.1
+
+
+@pytest.fixture
+def nash_answer(monkeypatch):
+    """``nash_answer(x, y)``: nashpy's Lemke-Howson returns (x, y) from every label."""
+    def install(x, y) -> list:
+        calls: list = []
+
+        def lh(self, initial_dropped_label=0):
+            calls.append(initial_dropped_label)
+            return np.array(x, float), np.array(y, float)
+        monkeypatch.setattr(nashpy.Game, "lemke_howson", lh)
+        return calls
+    return install
+
+
+def test_the_gaps_by_hand() -> None:
+    eps = 1e-3
+    x = STAR + eps * np.array([1.0, -1.0])
+    row, col = equilibrium_gaps(A, B, x, STAR)
+    assert row == pytest.approx(0.0, abs=1e-15) and col == pytest.approx(2 * eps, rel=1e-9)
+    row, col = equilibrium_gaps(A, B, STAR, x)  # y off: row gap 3ε, column gap 0
+    assert row == pytest.approx(3 * eps, rel=1e-9) and col == pytest.approx(0.0, abs=1e-15)
+    with pytest.raises(ValueError, match="do not fit"):
+        equilibrium_gaps(A, B, STAR, np.ones(3) / 3)
+
+
+@pytest.mark.parametrize("scale", [1.0, 100.0])
+def test_an_answer_just_inside_the_tolerance_is_kept(nash_answer, scale: float) -> None:
+    """tol = 1e-9·max(1, |A|, |B|) = 2e-9·scale; gap 2ε·scale."""
+    eps = INSIDE * 1e-9
+    x = STAR + eps * np.array([1.0, -1.0])
+    calls = nash_answer(x, STAR)
+    sol = lemke_howson(scale * A, scale * B)
+    assert sol.status == "nash" and sol.iterations == 1 and calls == [0]
+    np.testing.assert_allclose(sol.strategies[0], x, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("scale", [1.0, 100.0])
+def test_an_answer_just_outside_is_replaced_by_the_enumeration(nash_answer, scale) -> None:
+    eps = OUTSIDE * 1e-9
+    calls = nash_answer(STAR + eps * np.array([1.0, -1.0]), STAR)
+    sol = lemke_howson(scale * A, scale * B)
+    assert calls == [0, 1, 2, 3]  # every label tried, each answer rejected
+    assert sol.status == "support_fallback" and sol.iterations == 4
+    np.testing.assert_allclose(sol.strategies[0], STAR, atol=1e-12)
+
+
+def test_an_explicit_tolerance_replaces_the_default(nash_answer) -> None:
+    x = STAR + 1e-5 * np.array([1.0, -1.0])  # column gap 2e-5
+    nash_answer(x, STAR)
+    assert lemke_howson(A, B, tol=INSIDE ** -1 * 2e-5).status == "nash"
+    assert lemke_howson(A, B, tol=OUTSIDE ** -1 * 2e-5).status == "support_fallback"
+
+
+def test_a_negative_probability_within_the_tolerance_is_clipped(nash_answer) -> None:
+    """A pure equilibrium (0, 0) of a coordination game, nashpy's x = (1, −δ): kept
+    (clipped to (1, 0)) when δ ≤ tol, rejected beyond."""
+    C = np.array([[3.0, 0.0], [0.0, 1.0]])
+    tol = 1e-4
+    nash_answer([1.0, -INSIDE * tol], [1.0, 0.0])
+    sol = lemke_howson(C, C, tol=tol)
+    assert sol.status == "nash"
+    np.testing.assert_array_equal(sol.strategies[0], [1.0, 0.0])
+    nash_answer([1.0, -OUTSIDE * tol], [1.0, 0.0])
+    assert lemke_howson(C, C, tol=tol).status == "support_fallback"
+    nash_answer([1.0, 0.0], [1.0, -INSIDE * tol])  # the column player's too
+    assert lemke_howson(C, C, tol=tol).status == "nash"
+    nash_answer([1.0, 0.0], [1.0, -OUTSIDE * tol])
+    assert lemke_howson(C, C, tol=tol).status == "support_fallback"
+
+
+@pytest.mark.parametrize("player", [0, 1])
+def test_a_profile_must_sum_to_one_within_1e_6(nash_answer, player: int) -> None:
+    C = np.array([[3.0, 0.0], [0.0, 1.0]])
+    for s, kept in ((INSIDE * 1e-6, True), (OUTSIDE * 1e-6, False), (-OUTSIDE * 1e-6, False)):
+        p = [[1.0 + s, 0.0], [1.0, 0.0]]
+        nash_answer(p[player], p[1 - player])
+        sol = lemke_howson(C, C, tol=1e-3)
+        assert (sol.status == "nash") is kept, s
+        if kept:
+            np.testing.assert_array_equal(sol.strategies[player], [1.0, 0.0])  # renormalised
+
+
+@pytest.mark.parametrize("bad", [[np.nan, 1.0], [0.5, 0.2, 0.3], "xy"])
+def test_a_malformed_answer_is_never_returned(nash_answer, bad) -> None:
+    nash_answer(bad, STAR) if bad != "xy" else nash_answer(STAR, STAR)
+    if bad == "xy":
+        def lh(self, initial_dropped_label=0):
+            return object(), object()
+        nashpy.Game.lemke_howson = lh  # undone by the fixture's monkeypatch
+    sol = lemke_howson(A, B)
+    assert sol.status == "support_fallback"
+
+
+def test_the_general_sum_fallback_checks_at_1e_6(monkeypatch) -> None:
+    """bimatrix_equilibrium keeps the issue-13 solver's answer when its gaps are within
+    1e-6·max(1, |A|, |B|) = 2e-6, else falls back to nashpy's own pivoting."""
+    def answer(eps):
+        def lh(A_, B_):
+            x = STAR + eps * np.array([1.0, -1.0])
+            return bimatrix.GameSolution((x, STAR), (0.0, 0.0), "nash", 1, 0.0)
+        monkeypatch.setattr(bimatrix, "lemke_howson", lh)
+    answer(INSIDE * 1e-6)  # column gap 1.8e-6
+    x, _ = bimatrix_equilibrium(A, B)
+    np.testing.assert_allclose(x, STAR + INSIDE * 1e-6 * np.array([1.0, -1.0]), atol=1e-15)
+    answer(OUTSIDE * 1e-6)  # 2.2e-6: nashpy's own answer (exact here)
+    x, y = bimatrix_equilibrium(A, B)
+    np.testing.assert_allclose(x, STAR, atol=1e-12)
+    np.testing.assert_allclose(y, STAR, atol=1e-12)
+    answer(OUTSIDE * 1e-6 / 10)  # 10·A: tolerance 2e-5, gap 20ε = 2.2e-6: kept
+    x, _ = bimatrix_equilibrium(10 * A, 10 * B)
+    assert abs(x[0] - 0.4) > 1e-8
+
+
+# ------------------------------------------------------- strategically zero-sum test
+def _orthogonal_pattern(a: np.ndarray, seed: int) -> np.ndarray:
+    """A double-centred 3×3 pattern orthogonal to ``a`` with max |·| = 1: added to B it
+    leaves the least-squares factor c unchanged and is the whole residual."""
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=a.shape)
+    d = d - d.mean(axis=0) - d.mean(axis=1)[:, None] + d.mean()
+    d -= (np.sum(d * a) / np.sum(a * a)) * a
+    return d / np.abs(d).max()
+
+
+def _dc(M: np.ndarray) -> np.ndarray:
+    return M - M.mean(axis=0) - M.mean(axis=1)[:, None] + M.mean()
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_zero_sum_form_just_inside_and_outside_rtol(seed: int) -> None:
+    rng = np.random.default_rng(10 + seed)
+    A3 = rng.normal(size=(3, 3))
+    c, u, v = 2.5, rng.normal(size=3), rng.normal(size=3)
+    base = -c * A3 + u[:, None] + v[None, :]
+    pattern = _orthogonal_pattern(_dc(A3), seed)
+    rtol = 1e-6
+    scale = lambda B_: max(1.0, np.abs(A3).max(), np.abs(B_).max())  # noqa: E731
+    B_in = base + INSIDE * rtol * scale(base) * pattern
+    out = zero_sum_equivalent(A3, B_in, rtol)
+    assert out is not None and out[1] == pytest.approx(c, rel=1e-9)
+    # Z = A − v(j)/c: the column's own terms v, recovered from B + c·A
+    np.testing.assert_allclose(out[0], A3 - ((B_in + c * A3).mean(axis=0) / c)[None, :],
+                               atol=1e-9)
+    B_out = base + OUTSIDE * rtol * scale(base) * pattern
+    assert zero_sum_equivalent(A3, B_out, rtol) is None
+    assert zero_sum_equivalent(A3, -base, rtol) is None  # c < 0: a common-interest game
+
+
+def test_an_additive_row_payoff_and_the_residual() -> None:
+    """A = u(i) + v(j): the row player ignores the column; then B must be additive too,
+    within rtol·scale; additive_residual of a 2×2 with one entry off by e is |e|/4."""
+    u, v = np.array([1.0, 2.0]), np.array([0.5, -1.0])
+    A2 = u[:, None] + v[None, :]
+    e = np.zeros((2, 2))
+    e[0, 0] = 1.0
+    assert additive_residual(A2) == pytest.approx(0.0, abs=1e-15)
+    assert additive_residual(A2 + 0.4 * e) == pytest.approx(0.1, rel=1e-12)
+    assert additive_residual(np.zeros((0, 0))) == 0.0
+    rtol = 1e-3
+    B_base = 3.0 * A2
+    scale = max(1.0, np.abs(A2).max(), np.abs(B_base).max())
+    out = zero_sum_equivalent(A2, B_base + 4 * INSIDE * rtol * scale * e, rtol)
+    assert out is not None and out[1] == 1.0
+    assert zero_sum_equivalent(A2, B_base + 4 * OUTSIDE * rtol * scale * e, rtol) is None
+    # an A additive only to within rtol·scale still counts as additive
+    almost = A2 + 4 * INSIDE * rtol * e
+    assert zero_sum_equivalent(almost, B_base, rtol) is not None
+    with pytest.raises(ValueError, match="one shape"):
+        zero_sum_equivalent(A2, np.zeros((2, 3)))
