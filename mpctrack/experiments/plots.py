@@ -113,10 +113,14 @@ def fit_view(ax: Any, log: Any, world: World | None = None) -> None:
 
 
 def trajectory(result: Any, path: str | Path | None = None, ax: Any = None,
-               title: str | None = None) -> Any:
+               title: str | None = None, legend: str = "right") -> Any:
     """Figure of one run (thesis Fig. 4.9 style), the whole world in view; saved to
     ``path`` if given. With ``ax=`` it draws into that axes (side-by-side figures, see the
-    module docstring) and the caller saves the figure. Returns the axes."""
+    module docstring) and the caller saves the figure. Returns the axes.
+
+    ``legend``: ``"right"`` beside the axes (outside the data area), ``"none"`` none drawn
+    (the entries are kept for :func:`legend_handles`, for one figure legend of several
+    panels, :func:`figure_legend`)."""
     log, world = result.log, result.formulation.world
     own = ax is None
     if own:
@@ -154,14 +158,31 @@ def trajectory(result: Any, path: str | Path | None = None, ax: Any = None,
     fit_view(ax, log, world)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    if own:  # beside the world
+    ax._mpctrack_handles = {h.get_label(): h for h in handles}  # for legend_handles
+    if legend == "right":  # beside the world, outside the data area
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7,
                   borderaxespad=0.0)
-    else:  # inside, so that neighbouring axes stay clear
-        ax.legend(handles=handles, loc="best", fontsize=6, framealpha=0.85)
     if own and path is not None:
         save(fig, path)
     return ax
+
+
+def legend_handles(ax: Any) -> dict[str, Any]:
+    """The legend entries of an axes, label → handle: those :func:`trajectory` drew (also
+    with ``legend="none"``) and the labelled artists."""
+    found = dict(getattr(ax, "_mpctrack_handles", {}))
+    hs, labels = ax.get_legend_handles_labels()
+    found.update(zip(labels, hs, strict=True))
+    return found
+
+
+def figure_legend(fig: Any, handles: dict[str, Any], ncols: int = 4) -> Any:
+    """One legend for a figure of several panels, below them, outside every axes (the
+    figure must use ``layout="constrained"``, which makes room for it)."""
+    if not handles:
+        return None
+    return fig.legend(list(handles.values()), list(handles), loc="outside lower center",
+                      ncols=min(ncols, len(handles)), fontsize=8, frameon=False)
 
 
 def save(fig: Any, path: str | Path) -> Path:
@@ -184,22 +205,25 @@ def visibility_timeline(result: Any, path: str | Path | None = None,
     a new figure, saved to ``path`` if given (returns the path, else the figure)."""
     log = result.log
     if axes is None:
-        fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True,
+                                     layout="constrained")
     else:
         fig, (a1, a2) = None, axes
     k = np.arange(1, len(log.t) + 1)
-    a1.plot(log.t, np.cumsum(log.team_visible) / k, color="tab:blue", label="τ_vis so far")
-    a1.fill_between(log.t, 0, log.team_visible.astype(float), step="post", color="tab:blue",
-                    alpha=0.15, label="seen")
-    a1.set_ylim(0, 1.05)
-    a1.set_ylabel("visibility")
-    a1.legend(loc="lower right", fontsize=7)
+    a1.plot(log.t, 100 * np.cumsum(log.team_visible) / k, color="tab:blue",
+            label="τ_vis so far")
+    a1.fill_between(log.t, 0, 100 * log.team_visible.astype(float), step="post",
+                    color="tab:blue", alpha=0.15, label="target seen")
+    a1.set_ylim(0, 105)
+    a1.set_ylabel("τ_vis (%)")
+    a1.set_xlabel("t (s)")
+    a1.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0.0)
     for i in range(log.uav.shape[1]):
         d = np.linalg.norm(log.uav[:, i, :2] - log.target[:, :2], axis=1)
         a2.plot(log.t, d, color=UAV_COLOURS[i % 4], lw=1, label=f"UAV {i + 1}")
     a2.set_ylabel("ρ, ground distance (m)")
     a2.set_xlabel("t (s)")
-    a2.legend(loc="upper right", fontsize=7)
+    a2.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0.0)
     a1.set_title(f"{result.formulation.name} · {result.planner.name} · seed {result.seed}",
                  fontsize=9)
     if fig is None:
@@ -209,11 +233,27 @@ def visibility_timeline(result: Any, path: str | Path | None = None,
     return fig
 
 
+def axis_label(metric: str) -> tuple[str, float]:
+    """An axis label naming the quantity and its unit, and the factor a value is drawn
+    with (a visibility ratio in %)."""
+    from mpctrack.experiments.report import METRICS
+
+    if metric == "visibility_ratio":
+        return "τ_vis (%)", 100.0
+    label = METRICS.get(metric, (metric.replace("_", " "),))[0]
+    if "(" not in label:
+        label += " (dimensionless)" if metric.startswith("score") or "flags" in metric \
+            else ""
+    return label, 1.0
+
+
 def score_vs_decision_time(records: list[dict[str, Any]], path: str | Path,
                            metric: str = "score") -> Path:
-    """Each planner's mean ``metric`` (± 95% CI over seeds) against its median decision
-    time — what a solver comparison wants to see. One panel per formulation, duration and
-    formulation version: runs that differ in either are never pooled into one point."""
+    """Each planner's mean ``metric`` (± 95% Student-t CI over seeds, clipped to the
+    metric's range; no bar with one seed) against its median decision time — what a solver
+    comparison wants to see. One panel per formulation, duration and formulation version:
+    runs that differ in either are never pooled into one point. One legend for all panels
+    (a planner keeps its colour and marker in every panel), below them."""
     from mpctrack.experiments.report import METRIC_RANGE, mean_ci
     from mpctrack.experiments.results import group
 
@@ -222,21 +262,28 @@ def score_vs_decision_time(records: list[dict[str, Any]], path: str | Path,
     n = max(1, len(by_form))
     cols = min(2, n)
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(6.5 * cols, 4.2 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(6.5 * cols, 4.2 * rows + 1.2),
+                             squeeze=False, layout="constrained")
     colours = plt.get_cmap("tab20").colors
     markers = "osD^v<>P*X"
+    planners = sorted({str(r.get("planner")) for r in records})
+    style = {p: (colours[j % len(colours)], markers[j % len(markers)])
+             for j, p in enumerate(planners)}
+    label, scale = axis_label(metric)
+    handles: dict[str, Any] = {}
     for ax, ((form, duration, digest), recs) in zip(
             axes.ravel(), sorted(by_form.items(), key=lambda kv: str(kv[0])), strict=False):
-        for j, ((planner,), prs) in enumerate(sorted(group(recs, "planner").items())):
+        for (planner,), prs in sorted(group(recs, "planner").items()):
             y, yh, _ = mean_ci(r["metrics"].get(metric) for r in prs)
             x, xh, _ = mean_ci(r["metrics"].get("decision_ms_median") for r in prs)
             yh = 0.0 if np.isnan(yh) else yh
             lo, hi = METRIC_RANGE.get(metric, (None, None))  # the interval, clipped
             below = yh if lo is None else max(0.0, min(yh, y - lo))
             above = yh if hi is None else max(0.0, min(yh, hi - y))
-            ax.errorbar([max(x, 1e-3)], [y], yerr=[[below], [above]],
-                        fmt=markers[j % len(markers)], color=colours[j % len(colours)],
-                        capsize=3, label=planner)
+            colour, marker = style[str(planner)]
+            handles[str(planner)] = ax.errorbar(
+                [max(x, 1e-3)], [scale * y], yerr=[[scale * below], [scale * above]],
+                fmt=marker, color=colour, capsize=3, label=planner)
         ax.set_xscale("log")
         plain = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}")
         ax.xaxis.set_major_formatter(plain)  # tick labels at every decade ...
@@ -244,12 +291,12 @@ def score_vs_decision_time(records: list[dict[str, Any]], path: str | Path,
         ax.xaxis.set_minor_formatter(plain)  # ... and at 2 and 5 between them
         ax.tick_params(axis="x", which="minor", labelsize=7)
         ax.set_xlabel("median decision time (ms)")
-        ax.set_ylabel(f"{metric} (mean ± 95% CI)")
+        ax.set_ylabel(f"{label}, mean ± 95 % CI")
         title = form + (f" · {duration:g} s" if isinstance(duration, int | float) else "")
         ax.set_title(title + (f" · {str(digest)[:8]}" if form in several else ""), fontsize=9)
-        ax.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5))
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
+    figure_legend(fig, handles, ncols=4)
     return save(fig, path)
 
 

@@ -104,65 +104,83 @@ def _cells_41() -> dict[tuple[str, str], Cell]:
     return cells
 
 
-def _caption(what: str, duration: float | None, form: str = "the formulation's") -> str:
-    length = f"{duration:g} s" if duration is not None else f"{form} own duration (600 s)"
-    return f"{what}: one re-simulated run, seed 0, {length}."
+QUICK_41 = 120.0  # s: Table 4.1 and its D_max table (shared 150 m column) in --quick
+
+
+def _caption(what: str, how: str) -> str:
+    return f"{what}: {how}."
 
 
 def figures_41(out: Any, quick: bool) -> list[tuple[Path, str]]:
-    """Fig. 4.9, 4.10 and 4.11 from seed-0 runs of the table's variants."""
+    """Fig. 4.9, 4.10 and 4.11 from the table's own seed-0 runs (the same duration)."""
     from mpctrack.experiments import plots
-    from mpctrack.problem.load import find_formulation
-    from mpctrack.sim.build import load_formulation
-    from mpctrack.sim.loop import simulate
+    from mpctrack.reproduce.runner import figure_run
 
     out = Path(out)
-    duration = 300.0 if quick else None
-    forms = {f: load_formulation(find_formulation(f)) for _, f in SPEEDS}
-    runs = [simulate(forms[f], "spiral", duration=duration) for _, f in SPEEDS]
+    duration = QUICK_41 if quick else None
+    got = [figure_run(out, f, "spiral", duration) for _, f in SPEEDS]
+    runs = [r for r, _ in got]
     paths = [(spiral_speeds_figure(runs, [c for c, _ in SPEEDS],
                                    out / "table-4.1-fig4.9-spiral.png"),
-              _caption("Fig. 4.9, the spiral at the three speeds", duration))]
+              _caption("Fig. 4.9, the spiral at the three speeds", got[0][1]))]
     paths.append((plots.visibility_timeline(runs[0], out / "table-4.1-fig4.10-spiral.png"),
-                  _caption("Fig. 4.10, the spiral around the static target", duration)))
-    fig, axes = plots.plt.subplots(2, 3, figsize=(15, 10))
+                  _caption("Fig. 4.10, the spiral around the static target", got[0][1])))
+    fig, axes = plots.plt.subplots(2, 3, figsize=(15, 10.5), layout="constrained")
+    handles: dict[str, Any] = {}
     for ax, (row, variant, _) in zip(axes.flat, METHODS[:6], strict=True):
-        res = simulate(forms["ch4-static"], variant, duration=duration)
-        plots.trajectory(res, ax=ax, title=f"{row}\nτ_vis {res.metrics[VIS]:.1%}")
+        res, how = figure_run(out, "ch4-static", variant, duration)
+        plots.trajectory(res, ax=ax, title=f"{row}\nτ_vis {100 * res.metrics[VIS]:.1f} %",
+                         legend="none")
+        handles |= plots.legend_handles(ax)
+    plots.figure_legend(fig, handles)
     fig.suptitle("Static target, front-180° camera (thesis Fig. 4.11)", fontsize=11)
     paths.append((plots.save(fig, out / "table-4.1-fig4.11-static.png"),
-                  _caption("Fig. 4.11, the baselines around the static target", duration)))
+                  _caption("Fig. 4.11, the baselines around the static target", how)))
     return paths
 
 
 def spiral_speeds_figure(runs: list[Any], labels: list[str], path: Path,
                          window: tuple[float, float] = (150.0, 270.0)) -> Path:
-    """Thesis Fig. 4.9: top, the ground path over ``window`` (s); bottom, the whole run in
-    the target's frame; red dots where the target is not seen."""
-    from mpctrack.experiments.plots import plt, save
+    """Thesis Fig. 4.9: top, the ground path over ``window`` (s; the whole run when it is
+    shorter); bottom, the whole run in the target's frame; red dots where the target is
+    not seen. One legend below the panels."""
+    from matplotlib.lines import Line2D
 
-    fig, axes = plt.subplots(2, len(runs), figsize=(5 * len(runs), 10), squeeze=False)
+    from mpctrack.experiments.plots import figure_legend, plt, save
+
+    fig, axes = plt.subplots(2, len(runs), figsize=(5 * len(runs), 10.5), squeeze=False,
+                             layout="constrained")
     for k, (res, label) in enumerate(zip(runs, labels, strict=True)):
         log = res.log
         seen = log.team_visible
         t0, t1 = window if log.t[-1] > window[1] else (0.0, float(log.t[-1]))
         sel = (log.t >= t0) & (log.t <= t1)
-        for ax, xy, title in (
-                (axes[0, k], log.uav[:, 0, :2], f"ground, t ∈ [{t0:.0f}, {t1:.0f}] s"),
-                (axes[1, k], log.uav[:, 0, :2] - log.target[:, :2], "target's frame, whole run")):
-            mask = sel if ax is axes[0, k] else np.ones_like(sel)
+        for ax, xy, title, frame in (
+                (axes[0, k], log.uav[:, 0, :2], f"ground, t ∈ [{t0:.0f}, {t1:.0f}] s", False),
+                (axes[1, k], log.uav[:, 0, :2] - log.target[:, :2], "target's frame, whole run",
+                 True)):
+            mask = np.ones_like(sel) if frame else sel
             path_xy = np.where((seen & mask)[:, None], xy, np.nan)
-            ax.plot(path_xy[:, 0], path_xy[:, 1], color="tab:blue", lw=0.8, label="target seen")
+            ax.plot(path_xy[:, 0], path_xy[:, 1], color="tab:blue", lw=0.8)
             lost = xy[~seen & mask]
-            ax.plot(lost[:, 0], lost[:, 1], ".", color="tab:red", ms=2.5, label="not seen")
-            if ax is axes[0, k]:
-                ax.plot(log.target[sel, 0], log.target[sel, 1], "k-", lw=1.2, label="target")
+            ax.plot(lost[:, 0], lost[:, 1], ".", color="tab:red", ms=2.5)
+            if frame:
+                ax.plot(0, 0, "k*", ms=10)
+                ax.set_xlabel("x − x_target (m)")
+                ax.set_ylabel("y − y_target (m)")
             else:
-                ax.plot(0, 0, "k*", ms=10, label="target")
+                ax.plot(log.target[sel, 0], log.target[sel, 1], "k-", lw=1.2)
+                ax.set_xlabel("x (m)")
+                ax.set_ylabel("y (m)")
             ax.set_aspect("equal", adjustable="datalim")
-            ax.set_title(f"{label}: {title}\nτ_vis {res.metrics[VIS]:.1%} (whole run)",
-                         fontsize=9)
-            ax.legend(loc="upper right", fontsize=7)
+            ax.set_title(f"{label}: {title}\nτ_vis {100 * res.metrics[VIS]:.1f} % "
+                         f"(whole run, {log.t[-1] + log.t[1] - log.t[0]:.0f} s)", fontsize=9)
+    figure_legend(fig, {"UAV path, target seen": Line2D([], [], color="tab:blue", lw=0.8),
+                        "UAV, target not seen": Line2D([], [], ls="", marker=".",
+                                                       color="tab:red", ms=6),
+                        "target path": Line2D([], [], color="k", lw=1.2),
+                        "target (its frame)": Line2D([], [], ls="", marker="*", color="k",
+                                                     ms=10)})
     fig.suptitle("Spiral strategy at three target speeds (thesis Fig. 4.9)", fontsize=11)
     return save(fig, path)
 
@@ -179,7 +197,7 @@ register_table(TableSpec(
     checks=(best_at(SPIRAL, SPEEDS[0][0]), best_at(SPIRAL, SPEEDS[1][0]),
             best_at(TWO_ARCS, SPEEDS[2][0]),
             *(worst_at(AIM, col) for col, _ in SPEEDS)),
-    seeds=3, quick_seeds=1, quick_duration=200.0,
+    seeds=3, quick_seeds=1, quick_duration=QUICK_41,
     figures=figures_41,
     notes=("Camera: front 180° (α_max + ‖FOV‖/2 = π/2), D_max = 150 m; UAV 10 m/s, 80 m, "
            "φmax = 30°; 600 s from 120 m off the target (formulations `ch4-static`, "
@@ -248,22 +266,27 @@ def below_one_collapses(row: str) -> Check:
     return check
 
 
+QUICK_42 = 150.0  # s, --quick
+THESIS_SNRS = tuple(c for c, _, thesis in SNRS if thesis is not None)
+
+
 def figures_42(out: Any, quick: bool) -> list[tuple[Path, str]]:
-    """The spiral's paths in the target's frame at the thesis's four SNRs (seed 0)."""
-    from mpctrack.experiments.plots import plt, save
-    from mpctrack.problem.load import find_formulation
-    from mpctrack.sim.build import load_formulation
-    from mpctrack.sim.loop import simulate
+    """The spiral's paths in the target's frame at the thesis's four SNRs (the table's
+    seed-0 runs)."""
+    from matplotlib.lines import Line2D
+
+    from mpctrack.experiments.plots import figure_legend, plt, save
+    from mpctrack.reproduce.runner import figure_run
 
     out = Path(out)
-    duration = 300.0 if quick else None
+    duration = QUICK_42 if quick else None
     paths = []
     for k, (row, form_name, _, prefix) in enumerate(NOISE_ROWS):
-        form = load_formulation(find_formulation(form_name))
         shown = [(c, _noise_variant(prefix, v)) for c, v, thesis in SNRS if thesis is not None]
-        fig, axes = plt.subplots(1, len(shown), figsize=(5 * len(shown), 5))
+        fig, axes = plt.subplots(1, len(shown), figsize=(5 * len(shown), 5.6),
+                                 layout="constrained")
         for ax, (col, variant) in zip(axes, shown, strict=True):
-            res = simulate(form, variant, duration=duration)
+            res, how = figure_run(out, form_name, variant, duration)
             log = res.log
             rel = log.uav[:, 0, :2] - log.target[:, :2]
             seen = log.team_visible
@@ -271,11 +294,16 @@ def figures_42(out: Any, quick: bool) -> list[tuple[Path, str]]:
             ax.plot(rel[~seen, 0], rel[~seen, 1], ".", color="tab:red", ms=2)
             ax.plot(0, 0, "k*", ms=10)
             ax.set_aspect("equal", adjustable="datalim")
-            ax.set_title(f"SNR {col}: τ_vis {res.metrics[VIS]:.1%}", fontsize=9)
-        fig.suptitle(f"{row}: UAV path in the target's frame, red where not seen (Table 4.2)",
-                     fontsize=10)
+            ax.set_xlabel("x − x_target (m)")
+            ax.set_ylabel("y − y_target (m)")
+            ax.set_title(f"SNR {col}: τ_vis {100 * res.metrics[VIS]:.1f} %", fontsize=9)
+        figure_legend(fig, {"UAV, target seen": Line2D([], [], color="tab:blue", lw=0.7),
+                            "UAV, target not seen": Line2D([], [], ls="", marker=".",
+                                                           color="tab:red", ms=6),
+                            "target": Line2D([], [], ls="", marker="*", color="k", ms=10)})
+        fig.suptitle(f"{row}: UAV path in the target's frame (Table 4.2)", fontsize=10)
         paths.append((save(fig, out / f"table-4.2-{k}-{form_name}-{prefix.rstrip('-')}.png"),
-                      _caption(f"Table 4.2, {row}", duration)))
+                      _caption(f"Table 4.2, {row}", how)))
     return paths
 
 
@@ -291,7 +319,7 @@ register_table(TableSpec(
            for row, form, own, prefix in NOISE_ROWS for col, variant, thesis in SNRS},
     checks=tuple(c(row) for row, _, _, _ in NOISE_ROWS
                  for c in (decreasing, below_one_collapses)),
-    seeds=10, quick_seeds=3,
+    seeds=10, quick_seeds=3, quick_duration=QUICK_42, quick_columns=THESIS_SNRS,
     figures=figures_42,
     notes=("Noise: white noise added to the measured η at SNR = (A_signal/A_noise)² "
            "(eq. 4.10), A_signal the running mean of |η|, the last sighting placed from the "
@@ -325,26 +353,36 @@ def _dmax_cells() -> dict[tuple[str, str], Cell]:
     return cells
 
 
+QUICK_DMAX = ("60 m", "110 m", "150 m")  # --quick: three ranges, the thesis's rows
+
+
 def figure_dmax(samples: Samples, out: Any) -> list[tuple[Path, str]]:
     """τ_vis against D_max, one panel per target speed, one line per method (measured)."""
-    from mpctrack.experiments.plots import plt, save
+    from mpctrack.experiments.plots import figure_legend, legend_handles, plt, save
 
-    fig, axes = plt.subplots(1, len(SPEEDS), figsize=(6 * len(SPEEDS), 4.8), sharey=True)
+    fig, axes = plt.subplots(1, len(SPEEDS), figsize=(6 * len(SPEEDS), 5.2), sharey=True,
+                             layout="constrained")
+    handles: dict[str, Any] = {}
     for ax, (col, _) in zip(axes, SPEEDS, strict=True):
         for j, (row, _, _) in enumerate(METHODS):
-            ys = [samples[(f"{row} · {col}", f"{d} m")][VIS] if samples.seeds(
-                (f"{row} · {col}", f"{d} m")) else np.nan for d in DMAX]
-            ax.plot(DMAX, ys, marker="osD^v<>P*X"[j % 10], lw=1, label=row.split(" [")[0])
+            keys = [(f"{row} · {col}", f"{d} m") for d in DMAX]
+            pts = [(d, 100 * samples[k][VIS]) for d, k in zip(DMAX, keys, strict=True)
+                   if samples.has(k)]
+            if len(pts) < 2:  # a method the run left out, or one range only: no line
+                continue
+            ax.plot(*zip(*pts, strict=True), marker="osD^v<>P*X"[j % 10], lw=1,
+                    label=row.split(" [")[0])
         ax.set_xlabel("camera range D_max (m)")
+        ax.set_ylabel("τ_vis (%)")
         ax.set_title(col, fontsize=10)
-        ax.set_ylim(0, 1.02)
+        ax.set_ylim(0, 102)
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("τ_vis")
-    axes[-1].legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5))
+        handles |= legend_handles(ax)
+    figure_legend(fig, handles, ncols=3)
     fig.suptitle("Table 4.1 against the camera range D_max (not stated in the thesis)")
     return [(save(fig, Path(out) / "table-4.1-dmax.png"),
-             "τ_vis against D_max for every Table 4.1 row, from this table's runs "
-             "(deterministic, one run per point).")]
+             "τ_vis against D_max for every Table 4.1 row the run has, from this table's "
+             "runs (deterministic, one run per point).")]
 
 
 register_table(TableSpec(
@@ -355,7 +393,9 @@ register_table(TableSpec(
     rows=tuple(f"{row} · {col}" for row, _, _ in METHODS for col, _ in SPEEDS),
     columns=tuple(f"{d} m" for d in DMAX),
     cells=_dmax_cells(),
-    deterministic=True, seeds=1, quick_seeds=1, quick_duration=200.0,
+    deterministic=True, seeds=1, quick_seeds=1, quick_duration=QUICK_41, ours=True,
+    quick_rows=tuple(f"{row} · {col}" for row, _, _ in METHODS[:6] for col, _ in SPEEDS),
+    quick_columns=QUICK_DMAX,
     result_figures=figure_dmax,
     notes=("Every Table 4.1 row at five camera ranges (formulations `ch4-dmax<D>-*`, which "
            "change only `uav.camera.range`; 150 m is the main table's). The spiral's mode "

@@ -42,9 +42,10 @@ METHODS = (("Greedy", "greedy"), ("A*", "astar"), ("NMPC", "nmpc"), ("LTV-MPC", 
 COLUMNS = tuple(label for label, _ in METHODS)
 KIND = dict(METHODS)
 THESIS_COLUMNS = ("Greedy", "A*")  # the order of the thesis's number pairs below
-# 1 h runs in the formulations (thesis: "about one hour"); quick: 150 s, 2 seeds (a first
-# look for a newcomer: `reproduce all --quick` must finish in 3 minutes on 2 cores)
-RUNS = dict(seeds=5, quick_seeds=2, quick_duration=150.0)
+# 1 h runs in the formulations (thesis: "about one hour"); quick: 100 s, 1 seed, the
+# thesis's rows (a first look for a newcomer: `reproduce all --quick` within 300 CPU-s, so
+# its findings say "too small to decide")
+RUNS = dict(seeds=5, quick_seeds=1, quick_duration=100.0)
 VIS_IS = "score_thesis_flags"  # the V_is reading the thesis's numbers are compared with
 # both V_is readings, their first term and their flag counts, apart (issue 16, item 3)
 SCORES = (VIS_IS, "score", "lost_pct", "thesis_flags", "flags")
@@ -122,37 +123,40 @@ def _road_checks(rows: tuple[str, ...]) -> tuple[Any, ...]:
 
 
 # ------------------------------------------------------------------------ figures
-def _figure(formulation: str, planner: str, out: Path, duration: float, title: str
+def _figure(formulation: str, planner: str, out: Path, duration: float | None, title: str
             ) -> tuple[Path, str]:
+    """One run of the table (seed 0, the table's duration) drawn with its world."""
     from mpctrack.experiments import plots
-    from mpctrack.problem.load import find_formulation
-    from mpctrack.sim.build import load_formulation
-    from mpctrack.sim.loop import simulate
+    from mpctrack.reproduce.runner import figure_run
 
-    res = simulate(load_formulation(find_formulation(formulation)), planner, seed=0,
-                   duration=duration)
+    res, how = figure_run(out.parent, formulation, planner, duration)
     m = res.metrics
+    length = res.log.t[-1] + res.log.t[1] - res.log.t[0]
     plots.trajectory(res, out, title=f"{title}\n{formulation} · {planner} · seed 0 · "
-                                     f"{duration:.0f} s · τ_vis {100 * m['visibility_ratio']:.1f}%"
+                                     f"{length:.0f} s · τ_vis {100 * m['visibility_ratio']:.1f} %"
                                      f" · NFZ incursions {m['nfz_incursions']}")
-    return out, f"{title}: one re-simulated run, seed 0, {duration:.0f} s."
+    return out, f"{title}: {how}."
 
 
 def _fig_5_15(out_dir: Any, quick: bool) -> list[tuple[Path, str]]:
     return [_figure("ch5-road-simple", "greedy-pred", Path(out_dir) / "fig-5.15-road.png",
-                    150.0 if quick else 400.0,
+                    RUNS["quick_duration"] if quick else None,
                     "Fig. 5.15: the UAV pursuing the target on a road (greedy)")]
 
 
 def _fig_5_18(out_dir: Any, quick: bool) -> list[tuple[Path, str]]:
     return [_figure("ch5-team-2uav", "hierarchical", Path(out_dir) / "fig-5.18-two-uavs.png",
-                    120.0 if quick else 300.0,
+                    RUNS["quick_duration"] if quick else T55_DURATION,
                     "Fig. 5.18: two UAVs (hierarchical) chasing an evasive target")]
 
 
 def _fig_prelim(out_dir: Any, quick: bool) -> list[tuple[Path, str]]:
     return [_figure("ch5-prelim", "astar", Path(out_dir) / "prelim-5.5-astar.png",
-                    120.0 if quick else 300.0, "5.5.1 preliminary run: A*")]
+                    PRELIM_QUICK if quick else None, "5.5.1 preliminary run: A*")]
+
+
+PRELIM_QUICK = 150.0  # s
+T55_DURATION = 900.0  # s
 
 
 # ------------------------------------------------------------------------ tables
@@ -170,10 +174,12 @@ register_table(TableSpec(
     notes=("Greedy: D = 41 constant-bank paths; A*: b = 6 bank values per node (the "
            "thesis's \"cropped to 6\"), both over N = 6 steps of 2 s, the same J_i^d "
            "(R_max = 100 m, camera range 100 m). 90 min runs (quick: 150 s). The run is "
-           "deterministic — the circle target and both planners draw no random numbers — "
-           "so two seeds repeat one run (hence CI ± 0)."),
-    figures=_fig_prelim,
-    duration=None, seeds=2, quick_seeds=1, quick_duration=150.0,
+           "deterministic — the circle target and the planners draw no random numbers (the "
+           "full run's seeds 0 and 1 give the same metrics in every column) — so one run "
+           "is the answer: the full run's two seeds repeat it (CI ± 0), the quick run has "
+           "one."),
+    figures=_fig_prelim, deterministic=True, ours=True,
+    duration=None, seeds=2, quick_seeds=1, quick_duration=PRELIM_QUICK,
 ))
 
 _t51_cells = _road_cells("simple")
@@ -207,6 +213,7 @@ register_table(TableSpec(
            + BIMODAL_NOTE),
     figures=_fig_5_15,
     derive=_solvers("simple", (OFF_PRED, "ch5-offroad", "pred"), (OFF_NONE, "ch5-offroad", "none")),
+    quick_rows=(PRED, NONE, OFF_PRED, OFF_NONE),
     **RUNS,
 ))
 
@@ -219,7 +226,7 @@ register_table(TableSpec(
     columns=COLUMNS,
     cells=_road_cells("medium"),
     checks=_road_checks((PRED, NONE)),
-    derive=_solvers("medium"),
+    derive=_solvers("medium"), quick_rows=(PRED, NONE),
     notes=("ch5-road-medium: every node of the 9 × 9 grid kept (~115 bifurcations and "
            "~195 obstacles met per hour, measured). " + DEAD_RECKONING_NOTE + " "
            + BIMODAL_NOTE),
@@ -235,7 +242,7 @@ register_table(TableSpec(
     columns=COLUMNS,
     cells=_road_cells("complex"),
     checks=_road_checks((PRED, NONE)),
-    derive=_solvers("complex"),
+    derive=_solvers("complex"), quick_rows=(PRED, NONE),
     notes=("ch5-road-complex: the medium network with more domes (~115 bifurcations and "
            "~300 obstacles met per hour, measured). " + DEAD_RECKONING_NOTE + " "
            + BIMODAL_NOTE),
@@ -395,7 +402,7 @@ register_table(TableSpec(
            "hiding and covers UAV I's longer losses. " + DEAD_RECKONING_NOTE),
     figures=_fig_5_18,
     **{**RUNS, "seeds": 8},
-    duration=900.0,
+    duration=T55_DURATION,
 ))
 
 

@@ -30,7 +30,8 @@ from mpctrack.reproduce.stats import Verdict, paired_verdict, weakest
 
 METRICS = ("visibility_ratio", "vis_loss_s")
 VIS = "visibility_ratio"
-QUICK = dict(seeds=10, quick_seeds=2, quick_duration=120.0)  # quick: a first look, not a result
+# quick: a first look, not a result (1 seed of 60 s, the thesis's row: no verdicts)
+QUICK = dict(seeds=10, quick_seeds=1, quick_duration=60.0)
 SINGLE_COLUMNS = ("Nash", "Minimax", "Utility max", "Random (test case)", "Nash (mixed)",
                   "Nash (mixed, BR)", "Local minimax")
 SINGLE_PLANNERS = dict(zip(SINGLE_COLUMNS, ("nash", "minimax", "utility", "random", "mixed",
@@ -77,10 +78,18 @@ def ranking(samples: Samples, row: str, columns: tuple[str, ...]) -> str:
     (">" significant at 5 %, "≈" not significant at this number of seeds)."""
     vals = sorted(((c, samples[(row, c)][VIS]) for c in columns), key=lambda cv: -cv[1])
     parts = [f"{vals[0][0]} {vals[0][1]:.1%}"]
+    verdicts = []
     for (a, _), (b, vb) in zip(vals, vals[1:], strict=False):
         v = samples.paired((row, a), (row, b), VIS, "higher")
+        verdicts.append(v)
+        if not v.decided:
+            parts.append(f"· {b} {vb:.1%}")
+            continue
         sign = ">" if v.symbol == "✔" else "≈" if v.symbol == "≈" else "<"
         parts.append(f"{sign} {b} {vb:.1%} (p {v.p:.2g})")
+    if any(not v.decided for v in verdicts):
+        n = min(v.n for v in verdicts)
+        return f"Ranking by means, {row} (too small to decide, n = {n}): " + " ".join(parts)
     return f"Ranking, {row}: " + " ".join(parts)
 
 
@@ -149,8 +158,9 @@ def _single_table(name: str, title: str, ref: str, formulation: str, row: str,
     spec = TableSpec(
         name=name, title=title, thesis_ref=ref, metrics=METRICS, rows=rows,
         columns=columns, cells=cells, checks=tuple(checks), derive=derive,
-        figures=lambda out, quick: [landscape_figure(formulation, Path(out) /
-                                                     f"{name}-landscape.png", quick)],
+        figures=lambda out, quick: [landscape(formulation, Path(out) /
+                                              f"{name}-landscape.png", quick)],
+        quick_rows=(row,),
         notes=("Board of 10 × 10 cells of 5 m (6.9.2), a strategy realised as an orbit of "
                "1.25 ρ_min about its cell; the evader maximises its own payoff (6.9.1). "
                "Nash: tabu search for a pure equilibrium, else the least-regret profile "
@@ -236,9 +246,9 @@ register_table(TableSpec(
     columns=TEAM_COLUMNS, cells={(TEAM_ROW, c): cell for c, cell in TEAM_CELLS.items()},
     checks=(_fewer_losses("Cooperative Nash"), _fewer_losses("Hierarchical utility max"),
             _pareto_lower),
-    figures=lambda out, quick: [landscape_figure("ch6-four-occluders",
-                                                 Path(out) / "table-6.4-landscape.png", quick,
-                                                 planner="hierarchical")],
+    figures=lambda out, quick: [landscape("ch6-four-occluders",
+                                          Path(out) / "table-6.4-landscape.png", quick,
+                                          planner="hierarchical")],
     notes=("Team payoff 6.7–6.11 (OR traversability, AND visibility). The one-pursuer "
            "column flies the hierarchical leader's rule alone on the same map (the thesis "
            "does not name its mono-pursuer method)."),
@@ -250,27 +260,36 @@ register_table(TableSpec(
 
 def landscape_figure(formulation: str, path: Path, quick: bool, planner: str = "utility",
                      seed: int = 0) -> Path:
+    """Fig. 6.16 (see :func:`landscape`), its path."""
+    return landscape(formulation, path, quick, planner, seed)[0]
+
+
+def landscape(formulation: str, path: Path, quick: bool, planner: str = "utility",
+              seed: int = 0) -> tuple[Path, str]:
     """Fig. 6.16: a snapshot of the pursuer's and the evader's evaluation landscapes over
-    the board (100 cells), from a short run of ``planner`` on ``formulation``.
+    the board (100 cells), from the table's own run of ``planner`` on ``formulation``
+    (seed 0, the table's duration).
 
     Left: A[i, j_now], the pursuer's payoff (6.6) of each of its cells against the
     evader's current cell. Right: the evader's payoff (6.16) of each of its cells against
     the pursuer's current position. The snapshot is the first moment after 20 s when the
-    evader is hidden (else the end of the run).
+    evader is hidden (else the end of the run). Every obstacle the view touches is drawn
+    whole.
     """
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Circle
 
     from mpctrack.dynamics.camera import Camera
-    from mpctrack.experiments.plots import draw_world, plt, save
+    from mpctrack.experiments.plots import draw_world, figure_legend, plt, save
     from mpctrack.games.payoffs import pursuer_matrix
     from mpctrack.interfaces import Context
     from mpctrack.planners.board import BoardModel, _orbit_radius
-    from mpctrack.problem.load import find_formulation
-    from mpctrack.sim.build import load_formulation
-    from mpctrack.sim.loop import aircraft_of, simulate
+    from mpctrack.reproduce.runner import figure_run
+    from mpctrack.sim.loop import aircraft_of
 
-    form = load_formulation(find_formulation(formulation))
-    res = simulate(form, planner, seed=seed, duration=60.0 if quick else 120.0)
+    res, how = figure_run(path.parent, formulation, planner,
+                          QUICK["quick_duration"] if quick else None, seed)
+    form = res.formulation
     log = res.log
     late = np.flatnonzero((log.t >= 20.0) & ~log.team_visible)
     k = int(late[0]) if len(late) else len(log.t) - 1
@@ -285,35 +304,52 @@ def landscape_figure(formulation: str, path: Path, quick: bool, planner: str = "
     board = game.board
     A = pursuer_matrix(game, opts)[:, board.middle]
     E = model.evader_view(game, uav)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.6))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5.6), layout="constrained")
     x0, y0, x1, y1 = board.bbox()
+    pad = 10.0
+    lo = np.minimum([x0, y0], uav[:, :2].min(axis=0)) - pad
+    hi = np.maximum([x1, y1], uav[:, :2].max(axis=0)) + pad
+    # grow the view to hold whole every occluder and NFZ it touches (none cut at the edge)
+    w = form.world
+    discs = [(c, r) for occ in (w.cylinders, w.domes) for c, r in zip(occ.centers, occ.radii,
+                                                                       strict=True)]
+    discs += [(c, r + w.nfz_margin) for c, r in zip(w.nfz_centers, w.nfz_radii, strict=True)]
+    for c, r in discs:
+        if np.all(np.asarray(c) + r >= lo) and np.all(np.asarray(c) - r <= hi):
+            lo, hi = np.minimum(lo, np.asarray(c) - r - 2), np.maximum(hi, np.asarray(c) + r + 2)
     # NFZ cells (pursuer) and ground obstacles (evader) in grey
     cmap = plt.get_cmap("viridis").with_extremes(bad="0.35")
-    for ax, values, mask, title in (
-            (axes[0], A, game.nfz > 0, "pursuer P_P (6.6) vs evader's cell; grey: NFZ"),
-            (axes[1], E, game.ground > 0, "evader P_E (6.16) vs pursuer now; grey: ground")):
+    for ax, values, mask, title, bar in (
+            (axes[0], A, game.nfz > 0, "pursuer's payoff vs the evader's cell; grey: NFZ",
+             "pursuer payoff P_P (eq. 6.6)"),
+            (axes[1], E, game.ground > 0, "evader's payoff vs the pursuer now; grey: ground",
+             "evader payoff P_E (eq. 6.16)")):
         shown = np.ma.masked_array(values, mask).reshape(board.ny, board.nx)
         im = ax.imshow(shown, origin="lower", extent=(x0, x1, y0, y1), cmap=cmap, zorder=0)
-        fig.colorbar(im, ax=ax, shrink=0.8)
+        fig.colorbar(im, ax=ax, shrink=0.8, label=bar)
         draw_world(ax, form.world)
         for c, r in zip(form.world.cylinders.centers, form.world.cylinders.radii, strict=True):
             ax.add_patch(Circle(c, r, fill=False, ec="white", lw=0.8, zorder=4))
         ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="k", lw=1.0,
                                    zorder=4))
-        ax.plot(*target, "r*", ms=12, label="evader", zorder=5)
-        pad = 30.0
-        for n, u in enumerate(uav):
-            ax.plot(u[0], u[1], "^", color="white", mec="k", ms=9, zorder=5,
-                    label="pursuer" if n == 0 else None)
-        ax.set_xlim(min(x0, uav[:, 0].min()) - pad / 3, max(x1, uav[:, 0].max()) + pad / 3)
-        ax.set_ylim(min(y0, uav[:, 1].min()) - pad / 3, max(y1, uav[:, 1].max()) + pad / 3)
+        ax.plot(*target, "r*", ms=12, zorder=5)
+        for u in uav:
+            ax.plot(u[0], u[1], "^", color="white", mec="k", ms=9, zorder=5)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
         ax.set_title(title, fontsize=9)
-        ax.legend(loc="upper right", fontsize=7)
+    figure_legend(fig, {"evader": Line2D([], [], ls="", marker="*", color="r", ms=12),
+                        "pursuer": Line2D([], [], ls="", marker="^", color="white", mec="k",
+                                          ms=9),
+                        "board": Line2D([], [], color="k", lw=1.0),
+                        "occluder": Line2D([], [], ls="", marker="o", color="0.45", ms=9)})
     hidden = "hidden" if not log.team_visible[k] else "visible"
     fig.suptitle(f"{formulation}, {planner}, t = {log.t[k]:.0f} s (evader {hidden}): "
                  f"{board.m} cells of {board.cell:g} m (thesis Fig. 6.16)", fontsize=10)
-    return save(fig, path)
+    return save(fig, path), f"Fig. 6.16, payoff landscapes at one moment of {how}."
 
 
-__all__ = ["landscape_figure"]
+__all__ = ["landscape", "landscape_figure"]

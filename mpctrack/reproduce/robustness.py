@@ -17,7 +17,6 @@ the trajectories in wind (seed 0) and the paired differences.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -92,23 +91,35 @@ def _no_incursion(means: Means) -> tuple[str, bool]:
     return f"no NFZ incursion in any cell (most: {worst:g})", worst == 0
 
 
-def figures_flight_test(out: Any, quick: bool) -> list[Path]:
-    """The spiral in 0/3/5/7 m/s wind (seed 0): ground paths (the target is static)."""
-    from mpctrack.experiments.plots import plt, save
-    from mpctrack.problem.load import find_formulation
-    from mpctrack.sim.build import load_formulation
-    from mpctrack.sim.loop import simulate
+FT_QUICK = 100.0  # s, --quick
+FT_QUICK_COLS = (FT_COLS[0], FT_COLS[-1])  # calm and 7 m/s
+
+
+def figures_flight_test(out: Any, quick: bool) -> list[tuple[Path, str]]:
+    """The spiral in each wind of the run (seed 0 of the table): ground paths (the target
+    is static)."""
+    from matplotlib.lines import Line2D
+
+    from mpctrack.experiments.plots import figure_legend, plt, save
+    from mpctrack.reproduce.runner import figure_run
 
     out = Path(out)
-    duration = 200.0 if quick else None
-    fig, axes = plt.subplots(1, len(WINDS), figsize=(5 * len(WINDS), 5.5), squeeze=False)
-    for k, w in enumerate(WINDS):
-        res = simulate(load_formulation(find_formulation(flight_test_form(w))), "spiral",
-                       duration=duration)
+    duration = FT_QUICK if quick else None
+    winds = [w for w, c in zip(WINDS, FT_COLS, strict=True) if not quick or c in FT_QUICK_COLS]
+    fig, axes = plt.subplots(1, len(winds), figsize=(5 * len(winds), 6), squeeze=False,
+                             layout="constrained")
+    for k, w in enumerate(winds):
+        res, how = figure_run(out, flight_test_form(w), "spiral", duration)
         _wind_panel(axes[0, k], res, f"{w} m/s")
-    fig.suptitle("Spiral in wind with Dryden turbulence (thesis 4.4.3 flight-test scenario); "
-                 "red: target not seen", fontsize=11)
-    return [save(fig, out / "flight-test-spiral-in-wind.png")]
+    figure_legend(fig, {"UAV, target seen": Line2D([], [], color="tab:blue", lw=0.7),
+                        "UAV, target not seen": Line2D([], [], ls="", marker=".",
+                                                       color="tab:red", ms=6),
+                        "target (static)": Line2D([], [], ls="", marker="*", color="k", ms=8),
+                        "mean wind (arrow)": Line2D([], [], color="tab:green", lw=2)})
+    fig.suptitle("Spiral in wind with Dryden turbulence (thesis 4.4.3 flight-test scenario)",
+                 fontsize=11)
+    return [(save(fig, out / "flight-test-spiral-in-wind.png"),
+             f"The spiral in each wind of the run: {how}.")]
 
 
 def _wind_panel(ax_ground: Any, res: Any, label: str) -> None:
@@ -124,8 +135,10 @@ def _wind_panel(ax_ground: Any, res: Any, label: str) -> None:
         c = np.nanmean(xy, axis=0)
         ax_ground.annotate("", xy=(c[0] + 8 * w[0], c[1] + 8 * w[1]), xytext=tuple(c),
                            arrowprops={"arrowstyle": "->", "color": "tab:green", "lw": 2})
-    ax_ground.set_title(f"{label}: ground path (green: mean wind)\nτ_vis "
-                        f"{res.metrics[VIS]:.1%}", fontsize=9)
+    ax_ground.set_xlabel("x (m)")
+    ax_ground.set_ylabel("y (m)")
+    ax_ground.set_title(f"{label}: ground path\nτ_vis {100 * res.metrics[VIS]:.1f} %",
+                        fontsize=9)
 
 
 register_table(TableSpec(
@@ -141,7 +154,7 @@ register_table(TableSpec(
     checks=(costs_visibility(CH4[0][0], FT_COLS[0], FT_COLS[-1]), _spiral_near_70,
             _no_incursion, knowing_helps(FT_ROWS[-1][0], CH4[6][0], FT_COLS[-1]),
             knowing_helps(FT_ROWS[-2][0], CH4[0][0], FT_COLS[-1])),
-    seeds=5, quick_seeds=2, quick_duration=200.0,
+    seeds=5, quick_seeds=3, quick_duration=FT_QUICK, quick_columns=FT_QUICK_COLS,
     figures=figures_flight_test,
     notes=("Table 4.1's static case (`ch4-static`: every planner parameter inherited) in a "
            "mean wind towards +x with Dryden turbulence (MIL-HDBK-1797 low-altitude model at "
@@ -198,43 +211,90 @@ def paired_effects(records: list[dict[str, Any]], metric: str = VIS
     return out
 
 
-def figures_robustness(out: Any, quick: bool) -> list[Path]:
-    """The paired differences (from this run's results.jsonl) and A* in wind (seed 0)."""
-    from mpctrack.experiments.plots import plt, save, trajectory
-    from mpctrack.problem.load import find_formulation
-    from mpctrack.sim.build import load_formulation
-    from mpctrack.sim.loop import simulate
+R_QUICK_ROWS = tuple(r for r, v in (*CH4, *CH5) if not v.startswith(("nmpc", "ltv")))
+R_QUICK_COLS = (R_COLS[0], R_COLS[1], R_COLS[4])  # calm, calm noisy, 7 m/s: the checks'
+
+
+def paired_bounds(samples: Any, key: tuple[str, str], metric: str = VIS
+                  ) -> tuple[float, float, float, float, int]:
+    """The paired difference of ``metric`` of cell ``key`` to its row's calm noise-free
+    cell over the seeds both ran: ``(mean, low, high, ref_mean, n)``, the 95 % Student-t
+    interval clipped to what a difference of two ratios in [0, 1] can be, [−ref, 1 − ref]
+    with ref the calm cell's mean over those seeds (NaN interval with fewer than 2 seeds)."""
+    from mpctrack.experiments.report import mean_ci
+    from mpctrack.reproduce.stats import clip_interval
+
+    ref_key = (key[0], R_COLS[0])
+    seeds = sorted(set(samples.seeds(key)) & set(samples.seeds(ref_key)))
+    a, b = samples.values(key, metric, seeds), samples.values(ref_key, metric, seeds)
+    pairs = [(x, y) for x, y in zip(a, b, strict=True) if math.isfinite(x) and math.isfinite(y)]
+    if not pairs:
+        return math.nan, math.nan, math.nan, math.nan, 0
+    mean, half, n = mean_ci(x - y for x, y in pairs)
+    ref = float(np.mean([y for _, y in pairs]))
+    if not math.isfinite(half):
+        return mean, math.nan, math.nan, ref, n
+    low, high = clip_interval(mean, half, -ref, 1.0 - ref)
+    return mean, low, high, ref, n
+
+
+def figure_paired(samples: Any, out: Any) -> list[tuple[Path, str]]:
+    """Each condition minus the calm noise-free run of the same seed, per row of the run:
+    mean paired Δτ_vis (points) with its clipped 95 % Student-t interval."""
+    from mpctrack.experiments.plots import figure_legend, legend_handles, plt, save
+
+    rows = [r for r, _ in (*CH4, *CH5) if samples.has((r, R_COLS[0]))]
+    cols = [c for c in R_COLS[1:] if any(samples.has((r, c)) for r in rows)]
+    fig, ax = plt.subplots(figsize=(11, 0.45 * len(rows) + 2.6), layout="constrained")
+    n_max = 0
+    for j, col in enumerate(cols):
+        got = [paired_bounds(samples, (r, col)) if samples.has((r, col)) else
+               (math.nan,) * 4 + (0,) for r in rows]
+        m = np.array([g[0] for g in got])
+        lo = np.array([g[1] for g in got])
+        hi = np.array([g[2] for g in got])
+        n_max = max([n_max, *(g[4] for g in got)])
+        y = np.arange(len(rows)) + (j - (len(cols) - 1) / 2) * 0.14
+        err = np.nan_to_num(np.vstack([m - lo, hi - m]))
+        ax.errorbar(100 * m, y, xerr=100 * err, fmt="o", ms=4, capsize=2, label=col)
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.set_yticks(np.arange(len(rows)), rows, fontsize=8)
+    ax.set_ylabel("planner")
+    ax.invert_yaxis()
+    ax.set_xlim(-100, 100)
+    ax.set_xlabel("paired Δτ_vis against calm air without noise (percentage points)")
+    figure_legend(fig, legend_handles(ax), ncols=5)
+    ax.set_title("Robustness: each condition minus the calm, noise-free run of the same seed",
+                 fontsize=10)
+    how = ("95 % Student-t interval of the mean paired difference, clipped to what a "
+           "difference of two visibility ratios can be ([−τ̄_calm, 100 − τ̄_calm] points)"
+           if n_max >= 2 else "one seed per cell: no interval (quick run)")
+    return [(save(fig, Path(out) / "robustness-paired.png"),
+             f"Paired Δτ_vis per condition, this table's runs; {how}.")]
+
+
+def figures_robustness(out: Any, quick: bool) -> list[tuple[Path, str]]:
+    """A* + prediction in calm air and in 7 m/s wind with noisy detections (seed 0 of the
+    table's runs)."""
+    from mpctrack.experiments.plots import figure_legend, legend_handles, plt, save, trajectory
+    from mpctrack.reproduce.runner import figure_run
 
     out = Path(out)
-    paths = []
-    results = out / "results.jsonl"
-    if results.exists():
-        records = [json.loads(line) for line in results.read_text().splitlines() if line.strip()]
-        eff = paired_effects(records)
-        rows = [r for r, _ in (*CH4, *CH5)]
-        fig, ax = plt.subplots(figsize=(11, 0.45 * len(rows) + 2))
-        for j, col in enumerate(R_COLS[1:]):
-            m = np.array([eff[(r, col)][0] for r in rows])
-            h = np.array([eff[(r, col)][1] for r in rows])
-            y = np.arange(len(rows)) + (j - 2) * 0.14
-            ax.errorbar(100 * m, y, xerr=100 * np.nan_to_num(h), fmt="o", ms=4, capsize=2,
-                        label=col)
-        ax.axvline(0.0, color="k", lw=0.8)
-        ax.set_yticks(np.arange(len(rows)), rows, fontsize=8)
-        ax.invert_yaxis()
-        ax.set_xlabel("paired Δτ_vis against calm air without noise, points (95 % CI)")
-        ax.legend(fontsize=8)
-        ax.set_title("Robustness: each condition minus the calm, noise-free run of the same seed")
-        paths.append(save(fig, out / "robustness-paired.png"))
-    duration = 150.0 if quick else 600.0
-    fig, axes = plt.subplots(1, 2, figsize=(14, 7))
+    duration = R_QUICK if quick else R_DURATION
+    fig, axes = plt.subplots(1, 2, figsize=(14, 7.8), layout="constrained")
+    handles: dict[str, Any] = {}
     for ax, name in zip(axes, ("ch5-wind-w0", "ch5-wind-w7-noisy"), strict=True):
-        res = simulate(load_formulation(find_formulation(name)), "astar-pred", duration=duration)
+        res, how = figure_run(out, name, "astar-pred", duration)
         rmse = res.metrics["est_rmse_hidden_m"] or 0.0
-        trajectory(res, ax=ax, title=f"A* + prediction, {name}: τ_vis {res.metrics[VIS]:.1%}, "
-                                     f"est. RMSE hidden {rmse:.0f} m")
-    paths.append(save(fig, out / "robustness-astar-wind.png"))
-    return paths
+        trajectory(res, ax=ax, legend="none",
+                   title=f"A* + prediction, {name}: τ_vis {100 * res.metrics[VIS]:.1f} %, "
+                         f"est. RMSE hidden {rmse:.0f} m")
+        handles |= legend_handles(ax)
+    figure_legend(fig, handles)
+    return [(save(fig, out / "robustness-astar-wind.png"), f"A* + prediction in wind: {how}.")]
+
+
+R_DURATION, R_QUICK = 600.0, 60.0  # s
 
 
 register_table(TableSpec(
@@ -249,8 +309,9 @@ register_table(TableSpec(
             costs_visibility(CH5[1][0], R_COLS[0], R_COLS[4]),
             costs_visibility(CH5[1][0], R_COLS[0], R_COLS[1]),
             costs_visibility(CH4[0][0], R_COLS[0], R_COLS[1])),
-    seeds=5, quick_seeds=2, duration=600.0, quick_duration=120.0,
-    figures=figures_robustness,
+    seeds=5, quick_seeds=1, duration=R_DURATION, quick_duration=R_QUICK, ours=True,
+    quick_rows=R_QUICK_ROWS, quick_columns=R_QUICK_COLS,
+    figures=figures_robustness, result_figures=figure_paired,
     notes=("Chapter-4 rows: the flight-test scenario (`ch4-flight-test-w*`); chapter-5 rows: "
            "Table 5.1's world (`ch5-wind-w*`, NFZs and domes, the NFZ guard assuming the mean "
            "wind plus 3 m/s gusts). Noisy: p_d = 0.95·(1 − (L/D_max)⁴), σ = 2 m + 2 % of the "

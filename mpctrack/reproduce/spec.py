@@ -17,246 +17,26 @@ the ``mpctrack.tables`` entry-point group (``pyproject.toml``), as a third party
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
-from mpctrack.problem import registry
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One cell: which run produces it and what the thesis printed there."""
-
-    formulation: str  # shipped formulation name (formulations/<name>.toml)
-    planner: str  # planner variant of that formulation, or a registered planner
-    thesis: Mapping[str, float] = field(default_factory=dict)  # metric → thesis value
-
-
-@dataclass(frozen=True)
-class TableSpec:
-    """A thesis table to reproduce (see the module docstring).
-
-    ``metrics`` are the run-metric keys shown (e.g. ``visibility_ratio``, ``score``,
-    ``vis_loss_s``); ``cells[(row, column)]``. ``checks`` are the thesis's qualitative
-    findings: each takes a :class:`Samples` (``samples[(row, column)][metric]`` is the mean,
-    ``samples.paired(a, b, metric, better)`` the paired verdict of cell a against cell b)
-    and returns ``(statement, verdict)``, the verdict a :class:`~.stats.Verdict` or a
-    ✔/≈/✘ symbol (a bare bool is printed as "by means, untested").
-    ``derive`` optionally computes extra rows from the means (Table 5.4 from 5.1–5.3).
-    ``figures(out_dir, quick)`` returns PNG paths, or ``(path, caption)`` pairs whose
-    caption says which seed and duration a re-simulated figure shows.
-    """
-
-    name: str  # "table-4.1"
-    title: str
-    thesis_ref: str
-    metrics: tuple[str, ...]
-    rows: tuple[str, ...]
-    columns: tuple[str, ...]
-    cells: Mapping[tuple[str, str], Cell]
-    seeds: int = 10
-    quick_seeds: int = 3
-    deterministic: bool = False  # the runs do not depend on the seed (no noise at all)
-    duration: float | None = None  # None: the formulation's own
-    quick_duration: float | None = None
-    notes: str = ""
-    checks: Sequence[Callable[[Any], tuple[str, Any]]] = ()
-    derive: Callable[[Mapping[tuple[str, str], Mapping[str, float]]], Any] | None = None
-    # figures(out_dir: Path, quick: bool) -> list of written PNG paths. The hook runs the
-    # (short, seed-0) simulations it draws itself: sweeps run in worker processes and keep
-    # metrics, not logs.
-    figures: Callable[[Any, bool], list[Any]] | None = None
-    # result_figures(samples: Samples, out_dir: Path) -> PNG paths or (path, caption): figures
-    # drawn from the table's own measured runs (no re-simulation)
-    result_figures: Callable[[Any, Any], list[Any]] | None = None
-    # --quick runs only these rows / columns (None: all); the report says which it left out
-    quick_rows: tuple[str, ...] | None = None
-    quick_columns: tuple[str, ...] | None = None
-    ours: bool = False  # beyond the thesis: placed after the thesis's tables
-    # the report summary's cell (row, column): default, the first cell with a thesis number
-    headline: tuple[str, str] | None = None
-
-    def __post_init__(self) -> None:
-        for key in self.cells:
-            if key[0] not in self.rows or key[1] not in self.columns:
-                raise ValueError(f"{self.name}: cell {key} outside rows/columns")
-        for name, kept, every in (("quick_rows", self.quick_rows, self.rows),
-                                  ("quick_columns", self.quick_columns, self.columns)):
-            if kept is not None and not set(kept) <= set(every):
-                raise ValueError(f"{self.name}: {name} {sorted(set(kept) - set(every))} "
-                                 "not in the table")
-
-    def rows_of(self, quick: bool) -> tuple[str, ...]:
-        """The rows a (quick) run has, in table order."""
-        keep = self.quick_rows if quick else None
-        return self.rows if keep is None else tuple(r for r in self.rows if r in keep)
-
-    def columns_of(self, quick: bool) -> tuple[str, ...]:
-        """The columns a (quick) run has, in table order."""
-        keep = self.quick_columns if quick else None
-        return self.columns if keep is None else tuple(c for c in self.columns if c in keep)
-
-    def cells_of(self, quick: bool) -> dict[tuple[str, str], Cell]:
-        """The cells a (quick) run has: those of :meth:`rows_of` × :meth:`columns_of`."""
-        rows, cols = set(self.rows_of(quick)), set(self.columns_of(quick))
-        return {k: c for k, c in self.cells.items() if k[0] in rows and k[1] in cols}
-
-
-_TABLES: dict[str, TableSpec] = {}
-
-
-def register_table(spec: TableSpec) -> TableSpec:
-    """Register a table under ``spec.name``."""
-    if spec.name in _TABLES and _TABLES[spec.name] is not spec:
-        raise ValueError(f"table {spec.name!r} registered twice")
-    _TABLES[spec.name] = spec
-    return spec
-
-
-def tables() -> Mapping[str, TableSpec]:
-    """All registered tables, in thesis order, the thesis's first, then ours."""
-    registry.load_entry_points(registry.TABLE_GROUP)
-    return dict(sorted(_TABLES.items(), key=lambda kv: (kv[1].ours, _thesis_order(kv[0]))))
-
-
-def _thesis_order(name: str) -> list[tuple[int, int | str]]:
-    """Sort key: numeric parts numerically, text parts after them ("table-5.10" > "5.9")."""
-    return [(0, int(p)) if p.isdigit() else (1, p) for p in name.replace("-", ".").split(".")]
-
-
-# --------------------------------------------------------------------------- running
-
-class LeftOut(KeyError):
-    """A check read a cell the quick run left out (:attr:`TableSpec.quick_rows`)."""
-
-
-class Samples(Mapping[tuple[str, str], Mapping[str, float]]):
-    """What a check reads: ``samples[(row, col)][metric]`` is the cell's mean over its
-    seeds (as before), :meth:`values` the per-seed values and :meth:`paired` the paired
-    verdict of two cells (common random numbers: value k of each is from seed k)."""
-
-    def __init__(self, spec: TableSpec, records: Sequence[dict[str, Any]],
-                 quick: bool = False) -> None:
-        self.deterministic = spec.deterministic
-        self._by_seed: dict[tuple[str, str], dict[int, Mapping[str, Any]]] = {}
-        self._statuses: dict[tuple[str, str], dict[str, int]] = {}
-        self.left_out = set(spec.cells) - set(spec.cells_of(quick))  # by a quick run
-        for key, cell in spec.cells_of(quick).items():
-            runs = _cell_records(records, cell)
-            self._by_seed[key] = {int(r.get("seed", 0)): r["metrics"] for r in runs}
-            counts: dict[str, int] = {}
-            for r in runs:
-                for status, n in (r.get("statuses") or {}).items():
-                    counts[status] = counts.get(status, 0) + int(n)
-            self._statuses[key] = counts
-
-    def __getitem__(self, key: tuple[str, str]) -> Mapping[str, float]:
-        runs = self._runs(key)
-        if not runs:
-            raise KeyError(f"no runs for cell {key}")
-        names = {m for metrics in runs.values() for m in metrics}
-        out = {}
-        for m in names:
-            vals = [v for v in (r.get(m) for r in runs.values())
-                    if isinstance(v, int | float) and math.isfinite(v)]
-            out[m] = float(sum(vals) / len(vals)) if vals else math.nan
-        return out
-
-    def __iter__(self) -> Any:
-        return iter(self._by_seed)
-
-    def __len__(self) -> int:
-        return len(self._by_seed)
-
-    def _runs(self, key: tuple[str, str]) -> dict[int, Mapping[str, Any]]:
-        if key in self.left_out:
-            raise LeftOut(key)
-        return self._by_seed[key]
-
-    def has(self, key: tuple[str, str]) -> bool:
-        """Whether the cell ran (in this run's rows and columns, with at least one seed)."""
-        return bool(self._by_seed.get(key))
-
-    def statuses(self, key: tuple[str, str]) -> dict[str, int]:
-        """The cell's decision statuses (``RunResult.statuses``) summed over its seeds."""
-        return dict(self._statuses.get(key, {}))
-
-    def seeds(self, key: tuple[str, str]) -> list[int]:
-        """The seeds the cell ran, in order."""
-        return sorted(self._runs(key))
-
-    def values(self, key: tuple[str, str], metric: str,
-               seeds: Sequence[int] | None = None) -> list[float]:
-        """The cell's ``metric`` per seed (NaN where missing), in seed order."""
-        runs = self._runs(key)
-        out = []
-        for s in self.seeds(key) if seeds is None else seeds:
-            v = runs.get(s, {}).get(metric)
-            out.append(float(v) if isinstance(v, int | float) else math.nan)
-        return out
-
-    def paired(self, ours: tuple[str, str], theirs: tuple[str, str], metric: str,
-               better: str, scale_theirs: float = 1.0) -> Any:
-        """:func:`~.stats.paired_verdict` of cell ``ours`` against cell ``theirs`` on the
-        seeds both ran (``theirs`` times ``scale_theirs``: "loses over a quarter" compares
-        ours with 0.75·theirs)."""
-        from mpctrack.reproduce.stats import paired_verdict
-
-        common = sorted(set(self._runs(ours)) & set(self._runs(theirs)))
-        b = [scale_theirs * v for v in self.values(theirs, metric, common)]
-        return paired_verdict(self.values(ours, metric, common), b, better,  # type: ignore[arg-type]
-                              deterministic=self.deterministic)
-
-
-def paired_check(ours: tuple[str, str], theirs: tuple[str, str], metric: str,
-                 better: str, text: str) -> Callable[[Samples], tuple[str, Any]]:
-    """A finding "cell ``ours`` is better than cell ``theirs`` on ``metric``", decided by
-    the paired verdict; ``text`` may use ``{ours}`` and ``{theirs}`` (the two means)."""
-    def check(samples: Samples) -> tuple[str, Any]:
-        a, b = samples[ours][metric], samples[theirs][metric]
-        return (text.format(ours=a, theirs=b),
-                samples.paired(ours, theirs, metric, better))
-    return check
-
-
-TIME_METRICS = ("decision_ms_median", "decision_ms_p95", "realtime_factor")
-SAFETY_METRICS = ("nfz_incursions", "min_nfz_clearance_m", "flags", "solver_failures",
-                  "fallbacks", "safety_overrides")
-
-
-def seeds_of(spec: TableSpec, quick: bool, seeds: int | None = None) -> int:
-    """Seeds per cell: ``seeds`` (``reproduce --seeds N``) or the table's own."""
-    if seeds is not None:
-        return seeds
-    return spec.quick_seeds if quick else spec.seeds
-
-
-def table_jobs(spec: TableSpec, quick: bool, n_seeds: int | None = None) -> list[Any]:
-    """The distinct runs a table needs (seeds 0 … N−1 for every cell of the run, the
-    quick run's rows and columns only: common random numbers across the table's methods)."""
-    from mpctrack.experiments.sweep import Job
-    from mpctrack.problem.load import find_formulation
-
-    seeds = seeds_of(spec, quick, n_seeds)
-    duration = spec.quick_duration if quick else spec.duration
-    jobs = []
-    for cell in spec.cells_of(quick).values():
-        path = str(find_formulation(cell.formulation))
-        jobs += [Job(path, cell.planner, s, duration) for s in range(seeds)]
-    return list(dict.fromkeys(jobs))
-
-
-def table_records(spec: TableSpec, records: Sequence[dict[str, Any]], quick: bool,
-                  n_seeds: int | None = None) -> list[dict[str, Any]]:
-    """The records of this table's own runs: those whose key (formulation content hash,
-    planner, options, seed, duration: the ``--resume`` key) is one of the table's jobs.
-    A cell never pools another table's duration or an older formulation's runs."""
-    from mpctrack.experiments.results import run_key
-    from mpctrack.experiments.sweep import job_key
-
-    keys = {job_key(j) for j in table_jobs(spec, quick, n_seeds)}
-    return [r for r in records if (r.get("key") or run_key(r)) in keys]
+from mpctrack.reproduce.table import (  # noqa: F401 - the public names, re-exported
+    _TABLES,
+    SAFETY_METRICS,
+    TIME_METRICS,
+    Cell,
+    LeftOut,
+    Samples,
+    TableSpec,
+    _cell_records,
+    paired_check,
+    register_table,
+    seeds_of,
+    table_jobs,
+    table_records,
+    tables,
+)
 
 
 def _fmt_clipped(metric: str, mean: float, half: float) -> str:
@@ -381,11 +161,9 @@ def render_table_parts(spec: TableSpec, records: Sequence[dict[str, Any]], quick
            f"Thesis: {spec.thesis_ref}. {seeds_text}, {length}{' (quick)' if quick else ''}; "
            "ours = mean ± 95% CI (Student t, clipped to the metric's range); the seeds each "
            "cell actually ran are in the compute-cost table.", ""]
-    left = [r for r in spec.rows if r not in rows_run] + \
-        [c for c in spec.columns if c not in cols_run]
+    left = _left_out(spec.rows, rows_run, "row") + _left_out(spec.columns, cols_run, "column")
     if left:
-        out += [f"Quick run: {len(left)} of {len(spec.rows) + len(spec.columns)} rows and "
-                f"columns left out ({'; '.join(left)}); the full run has them all.", ""]
+        out += [f"Quick run: {' and '.join(left)} left out; the full run has them all.", ""]
     if spec.notes:
         out += [spec.notes, ""]
     for metric in spec.metrics:
@@ -453,9 +231,13 @@ def render_table_parts(spec: TableSpec, records: Sequence[dict[str, Any]], quick
     return "\n".join(out), symbols, samples
 
 
-def _cell_records(records: Sequence[dict[str, Any]], cell: Cell) -> list[dict[str, Any]]:
-    return [r for r in records if r.get("formulation") == cell.formulation and
-            r.get("planner") == cell.planner]
+def _left_out(every: Sequence[str], kept: Sequence[str], what: str) -> list[str]:
+    """``["2 of 5 columns (90 m, 130 m)"]``: what a quick run leaves out (names when few)."""
+    gone = [x for x in every if x not in kept]
+    if not gone:
+        return []
+    names = f" ({'; '.join(gone)})" if len(gone) <= 4 else ""
+    return [f"{len(gone)} of {len(every)} {what}s{names}"]
 
 
 def _total(records: Sequence[dict[str, Any]], cell: Cell, *metrics: str) -> str:
@@ -480,15 +262,123 @@ def _min(records: Sequence[dict[str, Any]], cell: Cell, metric: str) -> float | 
     return min(vals) if vals else None
 
 
+def _metric_vs_time(spec: TableSpec, records: Sequence[dict[str, Any]], out: Any,
+                    quick: bool) -> list[tuple[Path, str]]:
+    """The table's first metric against decision time, one point per planner, one panel
+    per formulation with at least two planners (a single point is no comparison)."""
+    from mpctrack.experiments.plots import score_vs_decision_time
+
+    cells = spec.cells_of(quick).values()
+    planners: dict[str, set[str]] = {}
+    for c in cells:
+        planners.setdefault(c.formulation, set()).add(c.planner)
+    pairs = {(c.formulation, c.planner) for c in cells if len(planners[c.formulation]) > 1}
+    mine = [r for r in records if (r.get("formulation"), r.get("planner")) in pairs]
+    if not mine:
+        return []
+    left = sorted(f for f, p in planners.items() if len(p) == 1)
+    metric = spec.metrics[0]
+    path = score_vs_decision_time(mine, Path(out) / f"{spec.name}-{metric}-vs-time.png", metric)
+    note = f"; formulations with one planner not drawn ({', '.join(left)})" if left else ""
+    return [(path, f"{metric} (mean ± 95% Student-t CI over this table's seeds, clipped to "
+                   f"the metric's range; no bar with one seed) against median decision time, "
+                   f"log axis{note}")]
+
+
+def _figures(spec: TableSpec, samples: Samples, mine: list[dict[str, Any]], out: Path,
+             quick: bool) -> list[tuple[Any, str]]:
+    items: list[Any] = list(_metric_vs_time(spec, mine, out, quick))
+    if spec.result_figures is not None:
+        items += spec.result_figures(samples, out)
+    if spec.figures is not None:
+        items += spec.figures(out, quick)
+    return [item if isinstance(item, tuple) else (item, "") for item in items]
+
+
+def _summary(rows: list[tuple[TableSpec, list[str], Samples]]) -> list[str]:
+    """One line per table: headline cell, thesis beside ours, verdicts of its findings."""
+    from mpctrack.experiments.report import markdown_table
+
+    body = []
+    for spec, symbols, samples in rows:
+        where, figure = headline(spec, samples)
+        counts = " ".join(f"{s} {symbols.count(s)}" for s in ("✔", "≈", "✘", "–", "·")
+                          if symbols.count(s))
+        body.append([f"[{spec.name}](#{spec.name})" + (" (ours)" if spec.ours else ""),
+                     overall(symbols) or "no finding", counts or "–", f"{where}: {figure}"])
+    return ["## Summary", "",
+            "One line per table: its findings' overall verdict (✔ every decided finding "
+            "holds, ≈ some not significant, ✘ some significantly reversed, – too small to "
+            "decide: no verdict), the count of each, and its headline cell, thesis beside "
+            "ours.", "",
+            markdown_table(["table", "verdict", "findings", "headline: thesis, ours"], body),
+            ""]
 
 
 def run_tables(names: Sequence[str], quick: bool, out_dir: Any, executor: str = "processes",
                workers: int = 2, scheduler: str | None = None, resume: bool = False,
                progress: bool = True, figures: bool = True, seeds: int | None = None
                ) -> tuple[str, list[Any]]:
-    """Run the named tables into ``out_dir``; write ``report.md``; return it and failures
-    (:func:`mpctrack.reproduce.runner.run_tables`)."""
-    from mpctrack.reproduce.runner import run_tables as run
+    """Run the named tables into ``out_dir``; write ``report.md`` (and ``report.html``);
+    return its text and the failures. ``seeds`` overrides every table's seeds per cell."""
+    from dataclasses import replace
 
-    return run(names, quick, out_dir, executor, workers, scheduler, resume, progress,
-               figures, seeds)
+    from mpctrack.experiments.report import to_html
+    from mpctrack.experiments.results import done_keys, write_atomic
+    from mpctrack.experiments.sweep import job_key, run_sweep
+    from mpctrack.reproduce.runner import Phase
+
+    out = Path(out_dir)
+    specs = [tables()[n] for n in names]
+    jobs = [replace(j, log_dir=str(out)) if j.seed == 0 and figures else j
+            for s in specs for j in table_jobs(s, quick, seeds)]
+    jobs = list(dict.fromkeys(jobs))
+    todo = len(jobs)
+    if resume and (out / "results.jsonl").is_file():
+        have = done_keys(out / "results.jsonl")
+        todo = sum(job_key(j) not in have for j in jobs)
+    bar = Phase("runs", todo, progress)
+    try:
+        records, failures = run_sweep(jobs, out_dir, executor, workers, scheduler, resume,
+                                      progress=False, on_record=lambda r: bar.tick(
+                                          what=f"{r.get('formulation')} · {r.get('planner')}"))
+    finally:
+        bar.close()
+    rendered = []
+    bar = Phase("report", len(specs), progress)
+    for spec in specs:
+        mine = table_records(spec, records, quick, seeds)
+        text, symbols, samples = render_table_parts(spec, mine, quick, seeds)
+        rendered.append((spec, text, symbols, samples, mine))
+        bar.tick(what=spec.name)
+    bar.close()
+    drawn: dict[str, list[tuple[Any, str]]] = {}
+    if figures:
+        bar = Phase("figures", len(specs), progress)
+        for spec, _, _, samples, mine in rendered:
+            drawn[spec.name] = _figures(spec, samples, mine, out, quick)
+            bar.tick(what=spec.name)
+        bar.close()
+    n_runs = len(records)
+    parts = ["# mpctrack reproduce" + (" (quick)" if quick else ""), "",
+             f"{n_runs} runs of {len(specs)} tables"
+             + (" (quick: fewer seeds, rows and seconds; a first look, not a result)"
+                if quick else "") + f"; {len(failures)} failed.", ""]
+    parts += _summary([(s, sym, smp) for s, _, sym, smp, _ in rendered])
+    parts += ["## Contents", ""] + [f"- [{s.name}](#{s.name}): {s.title}"
+                                    for s, *_ in rendered] + [""]
+    for spec, text, *_ in rendered:
+        parts.append(text)
+        for path, caption in drawn.get(spec.name, []):
+            rel = Path(path).relative_to(out) if Path(path).is_relative_to(out) else path
+            parts.append(f"![{Path(path).stem}]({rel})")
+            if caption:
+                parts += ["", f"*{caption}*", ""]
+        parts.append("")
+    if failures:
+        parts += ["## Failed runs", ""] + [f"- {j.formulation} · {j.planner} · seed {j.seed}: "
+                                           f"{msg}" for j, msg in failures]
+    text = "\n".join(parts) + "\n"
+    write_atomic(out / "report.md", text)
+    write_atomic(out / "report.html", to_html(text, out, "mpctrack reproduce"))
+    return text, failures
