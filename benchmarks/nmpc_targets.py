@@ -3,8 +3,14 @@
 ``python benchmarks/bench_nmpc.py --quick --json FILE`` runs it: along one closed loop
 (NMPC ipopt flying, N = 20, nodes only m = 1 — the OCP do-mpc also poses), at every
 decision each of our solvers, compiled and interpreted, plans from the same observation
-(each keeping its own warm start), greedy (D = 41) decides, and do-mpc solves the same
-OCP. Times are wall clock and, robust to other jobs on the machine, thread CPU time;
+(each keeping its own warm start), greedy (D = 41) decides, do-mpc solves the same
+OCP, and so do acados RTI and SQP (PARTIAL_CONDENSING_HPIPM; :mod:`mpctrack.experiments.
+acados_peer`, where ``mpctrack peers install acados`` has run: else the JSON says why) from
+the same prepared inputs and guesses as ours. Issue 23's fields: ``ratio_vs_acados_rti``
+(nmpc's default RTI per-step time over acados RTI's, with both mean J_p),
+``acados_sqp_vs_fatrop``, ``gn_vs_exact_rti`` (where nmpc has ``hessian = "gauss-newton"``)
+and ``compiles_per_weight_sweep`` (NLP compiles for 5 values of w_sh in an empty cache).
+Times are wall clock and, robust to other jobs on the machine, thread CPU time;
 per phase: prepare (prediction, slots, initial guesses), solve (the whole solver step:
 packing, the CasADi call, unpacking) with the function evaluations and the QP inside it,
 and the rest (rollout, exact J_p, guard). Every number is measured in the run.
@@ -14,7 +20,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import re
+import tempfile
 import time
+from collections.abc import Callable
+from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -22,6 +33,7 @@ import numpy as np
 
 from mpctrack import find_formulation, load_formulation, simulate
 from mpctrack.dynamics.xp import CASADI
+from mpctrack.experiments import acados_env
 from mpctrack.interfaces import Decision
 from mpctrack.planners.mpc.nmpc import NMPC, NMPCOptions
 from mpctrack.problem import registry
@@ -49,6 +61,11 @@ RTI_QP_VARIANTS = [(f"rti-{qp}{' condensed' if ss else ''}",
                          transcription="single-shooting" if ss else "multiple-shooting"))
                    for ss in (False, True) for qp in ("qrqp", "hpipm", "daqp", "qpoases")
                    if ss or qp in ("daqp", "qpoases")]
+# Issue 23: nmpc's default RTI (whatever its default QP solver is: the target's "our default
+# RTI"), acados on the same OCP (item 5), Gauss-Newton RTI (item 3, where nmpc has it)
+DEFAULT_RTI = ("rti-default", dict(solver="rti"))
+ACADOS_SOLVERS = [("acados-rti", dict(nlp_solver="rti")), ("acados-sqp", dict(nlp_solver="sqp"))]
+SWEEP_WEIGHT, SWEEP_VALUES = "w_sh", (0.25, 0.5, 1.0, 2.0, 4.0)  # compiles_per_weight_sweep
 PHASES = ("decide_ms", "decide_cpu_ms", "solve_ms", "prepare_ms", "fun_ms", "qp_ms",
           "rest_ms", "call_ms", "call_cpu_ms", "fun_cpu_ms", "qp_cpu_ms", "python_ms",
           "python_cpu_ms", "internal_cpu_ms")
@@ -101,6 +118,10 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
     planners: list[tuple[str, str, Any]] = []
     runs = [(label, o, ("compiled", "interpreted")) for label, o in JSON_SOLVERS]
     runs += [(label, o, ("compiled",)) for label, o in RTI_GUESS_VARIANTS + RTI_QP_VARIANTS]
+    runs.append((*DEFAULT_RTI, ("compiled",)))
+    gn = gauss_newton_rows()
+    if isinstance(gn, list):
+        runs += [(label, o, ("compiled",)) for label, o in gn]
     refused: dict[str, str] = {}
     for label, o, modes in runs:
         for mode in modes:
@@ -118,6 +139,27 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
             out["solvers"].setdefault(label, {})[mode] = {"build_s": build_s}
             planners.append((label, mode, pl))
             print(f"  built {label} {mode} in {build_s:.1f} s", flush=True)
+    acados_why = acados_env.unavailable()
+    out["acados"] = {"available": acados_why is None, "why": acados_why,
+                     "wheel": f"{acados_env.WHEEL} {acados_env.WHEEL_VERSION}",
+                     "dir": str(acados_env.acados_dir())}
+    if acados_why is not None:
+        print(f"  acados rows skipped: {acados_why}")
+    for label, o in ACADOS_SOLVERS if acados_why is None else []:
+        spec = with_horizon(derive(form, variant, "acados", nfz_substeps=1, **o), n)
+        try:
+            pl, build_s = build(PlannerSpec(label, "acados", spec.options))
+        except (ConfigValueError, FormulationError, RuntimeError, OSError) as err:
+            refused[label] = out["acados"]["why"] = f"{type(err).__name__}: {err}"
+            print(f"  {label}: not built: {err}")
+            continue
+        out["solvers"][label] = {"compiled": {"build_s": build_s, "generated": pl.built,
+                                              "wrapper": type(pl.solver).__name__}}
+        out["acados"]["wrapper"] = type(pl.solver).__name__
+        planners.append((label, "compiled", pl))
+        how = "generated and compiled" if pl.built else "from the cache"
+        print(f"  built {label} in {build_s:.1f} s ({how}, {type(pl.solver).__name__})",
+              flush=True)
     greedy_spec = form.planners[variant.replace("astar", "greedy")]
     greedy_spec = PlannerSpec("greedy", greedy_spec.kind, dataclasses.replace(
         greedy_spec.options, horizon=n, bank_values=41))
@@ -147,7 +189,7 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
                 call_ms=call, call_cpu_ms=call_cpu, fun_cpu_ms=fun_cpu, qp_cpu_ms=qp_cpu,
                 python_ms=dec - call, python_cpu_ms=cpu - call_cpu,
                 internal_cpu_ms=call_cpu - fun_cpu - qp_cpu,
-                fail=info["solver_failures"]))
+                fail=info["solver_failures"], viol=info.get("answer_violations", 0)))
         if mpc is not None:
             dstate["step"] = step = ref.prepare(obs)
             if i == 0:
@@ -170,6 +212,7 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
             d.update(_stats(rs, key))
         d["mean_J_p"] = float(np.mean([r["J_p"] for r in rs]))
         d["failures"] = int(sum(r["fail"] for r in rs))
+        d["answer_violations"] = int(sum(r["viol"] for r in rs))
         out["solvers"][label][mode].update(d)
         table_rows.append([label, mode, f"{d['decide_ms_median']:.2f}",
                            f"{d['decide_ms_p95']:.2f}", f"{d['decide_cpu_ms_median']:.2f}",
@@ -196,7 +239,10 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
     out["speedup_compiled_by_solver"] = speed
     out["speedup_compiled_solve_by_solver"] = solve_speed
     out["speedup_compiled"] = max(speed.values()) if speed else None
-    rti = out["solvers"]["rti-qrqp"].get("compiled", out["solvers"]["rti-qrqp"]["interpreted"])
+    # nmpc's default RTI (its default QP solver: qrqp until issue 23 item 2 changes it)
+    out["rti_default_qpsol"] = NMPCOptions().qpsol
+    rti = (out["solvers"].get(DEFAULT_RTI[0], {}).get("compiled")
+           or out["solvers"]["rti-qrqp"]["interpreted"])  # no compiler: the interpreted one
     out["rti_decide_over_greedy"] = rti["decide_ms_median"] / out["greedy"]["decide_ms_median"]
     out["rti_decide_over_greedy_cpu"] = (rti["decide_cpu_ms_median"]
                                          / out["greedy"]["decide_cpu_ms_median"])
@@ -235,7 +281,8 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
                         "decide_ms_p95": float(np.percentile([r["decide_ms"] for r in drs], 95)),
                         "mean_J_p": do_j}
         ok = [(m[mode]["decide_ms_median"], label, mode) for label, m in out["solvers"].items()
-              for mode in m if m[mode]["mean_J_p"] <= do_j * 1.01 + 1e-12]
+              for mode in m if m[mode]["mean_J_p"] <= do_j * 1.01 + 1e-12
+              and label not in dict(ACADOS_SOLVERS)]  # ours only
         qp_labels = dict(RTI_QP_VARIANTS)
         before = [r for r in ok if r[1] not in qp_labels]  # without the item-3 rows
         out["speedup_vs_dompc_without_qp_variants"] = (
@@ -265,6 +312,11 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
         out["speedup_vs_dompc"] = None
         print("\ndo-mpc is not importable: install the optional extra `peers`")
     out["refused"] = refused
+    issue23(out, gn, acados_why)
+    out["compiles_per_weight_sweep"], out["weight_sweep"] = weight_sweep(
+        lambda **o: PlannerSpec("sweep", "nmpc", with_horizon(derive(
+            form, variant, "nmpc", solver="rti", nfz_substeps=1, **o), n).options),
+        form.planners[variant].options.cost, lambda spec: build(spec)[0])
     for label, v in out.get("rti_qp_variants", {}).items():
         print(f"- {label}: decide median/p95 {v['decide_ms_median']:.2f}/"
               f"{v['decide_ms_p95']:.2f} ms, CPU {v['decide_cpu_ms_median']:.2f}/"
@@ -276,7 +328,10 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
     for key in ("speedup_vs_dompc", "speedup_vs_dompc_without_qp_variants",
                 "speedup_vs_dompc_cpu", "speedup_vs_dompc_solver",
                 "speedup_compiled", "rti_decide_over_greedy", "rti_decide_over_greedy_cpu",
-                "rti_guess_variants"):
+                "rti_guess_variants", "rti_default_qpsol", "ratio_vs_acados_rti",
+                "ratio_vs_acados_rti_cpu", "ratio_vs_acados_rti_solver_call",
+                "ratio_vs_acados_rti_J_p", "ratio_vs_acados_rti_why", "acados_sqp_vs_fatrop",
+                "acados", "gn_vs_exact_rti", "compiles_per_weight_sweep", "weight_sweep"):
         print(f"- {key}: {out.get(key)}")
     print(f"- speedup_compiled_by_solver (decide): "
           f"{ {k: round(v, 2) for k, v in speed.items()} }")
@@ -288,6 +343,96 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
         with open(path, "w") as fh:
             json.dump(out, fh, indent=1)
         print(f"wrote {path}\n")
+
+
+def gauss_newton_rows() -> list[tuple[str, dict[str, Any]]] | str:
+    """The exact- and Gauss-Newton-Hessian RTI rows where ``nmpc`` has an option
+    ``hessian`` with a ``gauss-newton`` choice (issue 23 item 3), else why not."""
+    field = NMPCOptions.__dataclass_fields__.get("hessian")
+    if field is None:
+        return "not available: nmpc has no option hessian (issue 23 item 3 not landed)"
+    choices = re.findall(r"[\"']([^\"']+)[\"']", str(field.type))
+    exact = [c for c in choices if c != "gauss-newton"]
+    if "gauss-newton" not in choices or not exact:
+        return f"not available: nmpc's option hessian offers {choices}, not gauss-newton and " \
+               "an exact one"
+    return [("rti-gn", dict(solver="rti", hessian="gauss-newton")),
+            ("rti-exact", dict(solver="rti", hessian=exact[0]))]
+
+
+def _pair(out: dict[str, Any], a: str, b: str) -> dict[str, Any] | None:
+    """Decide-time ratio a / b (wall, CPU, solver call) with both mean J_p, or None."""
+    ma, mb = (out["solvers"].get(k, {}).get("compiled") for k in (a, b))
+    if not ma or not mb or "decide_ms_median" not in ma or "decide_ms_median" not in mb:
+        return None
+    return {"time_ratio": ma["decide_ms_median"] / mb["decide_ms_median"],
+            "cpu_ratio": ma["decide_cpu_ms_median"] / mb["decide_cpu_ms_median"],
+            "solver_call_ratio": ma["call_ms_median"] / mb["call_ms_median"],
+            f"{a}_mean_J_p": ma["mean_J_p"], f"{b}_mean_J_p": mb["mean_J_p"],
+            "J_p_ratio": ma["mean_J_p"] / mb["mean_J_p"] if mb["mean_J_p"] else float("nan"),
+            f"{a}_failures": ma["failures"], f"{b}_failures": mb["failures"]}
+
+
+def issue23(out: dict[str, Any], gn: list[Any] | str, acados_why: str | None) -> None:
+    """The issue-23 fields: ``ratio_vs_acados_rti`` (our default RTI's per-step time over
+    acados RTI's, same OCP, same inputs; with both mean J_p), ``acados_sqp_vs_fatrop``,
+    ``gn_vs_exact_rti``; where a side is missing, why."""
+    r = _pair(out, DEFAULT_RTI[0], "acados-rti")
+    if r is None:
+        out["ratio_vs_acados_rti"] = None
+        out["ratio_vs_acados_rti_why"] = acados_why or out["refused"].get(
+            "acados-rti", "acados-rti was not built")
+    else:
+        out["ratio_vs_acados_rti"] = r["time_ratio"]
+        out["ratio_vs_acados_rti_cpu"] = r["cpu_ratio"]
+        out["ratio_vs_acados_rti_solver_call"] = r["solver_call_ratio"]
+        out["ratio_vs_acados_rti_J_p"] = {
+            "ours": r[f"{DEFAULT_RTI[0]}_mean_J_p"], "acados": r["acados-rti_mean_J_p"],
+            "ours_over_acados": r["J_p_ratio"], "within_1_percent": r["J_p_ratio"] <= 1.01,
+            "ours_failures": r[f"{DEFAULT_RTI[0]}_failures"],
+            "acados_failures": r["acados-rti_failures"]}
+    out["acados_sqp_vs_fatrop"] = _pair(out, "acados-sqp", "fatrop") or (
+        acados_why or out["refused"].get("acados-sqp", "acados-sqp was not built"))
+    if isinstance(gn, str):
+        out["gn_vs_exact_rti"] = gn
+    else:
+        out["gn_vs_exact_rti"] = _pair(out, "rti-gn", "rti-exact") or (
+            "not available: " + "; ".join(out["refused"].get(k, f"{k} not built")
+                                          for k in ("rti-gn", "rti-exact")))
+
+
+def weight_sweep(spec_of: Callable[..., PlannerSpec], cost: Any, build: Callable[..., Any],
+                 ) -> tuple[int | str, dict[str, Any]]:
+    """``compiles_per_weight_sweep``: NMPC (RTI) built for 5 values of one cost weight in an
+    empty code cache (``$MPCTRACK_CACHE``), counting the NLP libraries compiled (C of
+    distinct NLPs; the rollout functions, the same for every weight, apart) and every
+    compiler run (``codegen.COMPILES``)."""
+    from mpctrack.planners.mpc import codegen
+
+    if not hasattr(codegen, "COMPILES"):
+        return "not available: mpctrack.planners.mpc.codegen has no COMPILES counter", {}
+    if codegen.compiler() is None:
+        return "not available: no C compiler (nothing is compiled)", {}
+    old = os.environ.get("MPCTRACK_CACHE")
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["MPCTRACK_CACHE"] = tmp
+        try:
+            n0 = len(codegen.COMPILES)
+            for v in SWEEP_VALUES:
+                build(spec_of(cost=dataclasses.replace(cost, **{SWEEP_WEIGHT: v})))
+            runs = len(codegen.COMPILES) - n0
+            nlp = [p for p in Path(tmp).glob("nlp_*.so") if not p.is_symlink()]
+        finally:
+            if old is None:
+                os.environ.pop("MPCTRACK_CACHE", None)
+            else:
+                os.environ["MPCTRACK_CACHE"] = old
+    detail = {"weight": SWEEP_WEIGHT, "values": list(SWEEP_VALUES), "nlp_compiles": len(nlp),
+              "compiler_runs": runs, "wall_s": time.perf_counter() - t0}
+    print(f"  weight sweep: {SWEEP_WEIGHT} in {list(SWEEP_VALUES)}: {len(nlp)} NLP compiles, "
+          f"{runs} compiler runs, {detail['wall_s']:.1f} s", flush=True)
+    return len(nlp), detail
 
 
 def _has_dompc() -> bool:

@@ -244,14 +244,92 @@ def test_acados_rti_closed_loop_keeps_out_of_the_nfzs_and_rebuilds_nothing(tmp_p
     spec = form.planners["acados"]
     res = simulate(form, spec, seed=0, duration=40.0)
     assert res.metrics["nfz_incursions"] == 0
-    # measured: 4 of 40 — three QP failures acados reports (status 4: HPIPM's NaN) and one
-    # "success" whose banks leave the bounds by 0.014 rad, caught by the core's check
+    # measured: 1 of 40 — an RTI "success" whose rollout goes 4.2 m inside R + margin (its
+    # one step satisfies the linearised constraint only), caught by the core's check
     assert sum(res.statuses.values()) == 40
-    assert res.metrics["solver_failures"] <= 6
-    assert set(res.statuses) <= {"Solve_Succeeded", "acados_status_4", "violated:bounds"}
+    assert res.metrics["solver_failures"] <= 4
+    assert all(s == "Solve_Succeeded" or s.startswith(("acados_status_", "violated:"))
+               for s in res.statuses)
     assert res.metrics["solver_failures"] == sum(n for s, n in res.statuses.items()
                                                  if s != "Solve_Succeeded")
     before = len(acados_peer.BUILDS)
     pl = _planner(form, "acados")
     assert not pl.built and len(acados_peer.BUILDS) == before  # the cached solver
 
+
+
+TINY = """
+extends = "ch5-road-simple"
+name = "tiny-acados"
+[planners.a3]
+kind = "astar"
+horizon = 4
+step_s = 2.0
+branching = 3
+predictor = "road-midpoint"
+cost = { w_e = 1.0, w_o = 10.0, w_sh = 1.0, r_min = 20.0, r_max = 120.0, eps = 10.0 }
+[planners.nmpc-x]
+kind = "nmpc"
+horizon = 4
+step_s = 2.0
+predictor = "road-midpoint"
+cost = { w_e = 1.0, w_o = 10.0, w_sh = 1.0, r_min = 20.0, r_max = 120.0, eps = 10.0 }
+"""
+
+
+@pytest.fixture
+def wired(monkeypatch):
+    """``acados`` as a compare peer, as the lead wires it (compare.PEERS, peers.make_peer
+    and peers.unavailable dispatch it to this package's acados modules)."""
+    from mpctrack.experiments import compare as cmp
+    from mpctrack.experiments import peers
+
+    make, why = peers.make_peer, peers.unavailable
+    if "acados" not in cmp.PEERS:
+        monkeypatch.setattr(cmp, "PEERS", (*cmp.PEERS, "acados"))
+    monkeypatch.setattr(peers, "unavailable", lambda name: acados_env.unavailable()
+                        if name == "acados" else why(name))
+    monkeypatch.setattr(peers, "make_peer", lambda name, *a: acados_peer.make_acados_peer(*a)
+                        if name == "acados" else make(name, *a))
+    return cmp
+
+
+def test_compare_skips_a_missing_acados_in_one_line(tmp_path, monkeypatch, capsys, wired):
+    from mpctrack.experiments.compare import CompareOptions
+    from mpctrack.experiments.instances import InstanceOptions, build_set
+    from mpctrack.sim.build import load_formulation as load
+
+    monkeypatch.setenv("MPCTRACK_PEERS_DIR", str(tmp_path / "none"))
+    (tmp_path / "tiny.toml").write_text(TINY)
+    sets = build_set(load(tmp_path / "tiny.toml"), "a3", tmp_path / "sets",
+                     InstanceOptions(count=2, sequences=1, duration=8.0))
+    df = wired.compare(sets[0], ["a3", "acados"], tmp_path / "out",
+                       CompareOptions(repeats=1, enum_budget=81, astar_b_max=3, multistart=0),
+                       figures=False)
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "acados" in ln]
+    assert len(err) == 1 and err[0].startswith("mpctrack: skipping acados: acados is not")
+    assert set(df["planner"]) == {"a3"}
+
+
+@needs_acados
+def test_compare_acados_sqp_reaches_our_nmpc_optimum(tmp_path, wired):
+    """As rockit's test: from the same guess (the b = 3 A* plan), acados SQP and our NMPC
+    (ipopt) on the same frozen instances reach the same J_p; acados' plan is costed by the
+    same exact J_p, its gaps are ≥ 0 and it leaves no NFZ."""
+    from mpctrack.experiments.compare import CompareOptions
+    from mpctrack.experiments.instances import InstanceOptions, build_set
+    from mpctrack.sim.build import load_formulation as load
+
+    (tmp_path / "tiny.toml").write_text(TINY)
+    sets = {d.name: d for d in build_set(load(tmp_path / "tiny.toml"), "a3", tmp_path / "sets",
+                                         InstanceOptions(count=4, sequences=2, duration=12.0))}
+    same = "nmpc-x[solver=ipopt,nfz_substeps=1,greedy_init=false,astar_init=3,compile=false]"
+    ours = "acados[nlp_solver=sqp,astar_init=3,wrapper=ctypes,max_iter=300]"
+    df = wired.compare(sets["nonflat"], [ours, same], tmp_path / "out",
+                       CompareOptions(repeats=1, enum_budget=81, astar_b_max=3, multistart=0),
+                       figures=False)
+    j = df.pivot(index="instance", columns="planner", values="cost")
+    assert len(j) == 4 and not df["failure"].any() and (df["nfz_violation_m"] == 0).all()
+    np.testing.assert_allclose(j[ours], j[same], rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(df["cost"], df["planner_cost"], rtol=1e-9, atol=1e-9)
+    assert (df["gap"] >= 0).all()

@@ -175,7 +175,9 @@ class AcadosNMPC(MPCProblem):
                 ocp.cost.zl, ocp.cost.Zl, ocp.cost.zu, ocp.cost.Zu = ws, ws, ws, ws
         ocp.parameter_values = np.zeros(e["p"].shape[0])
         s = ocp.solver_options
-        s.tf = self.N * self.dT
+        s.tf = float(self.N)  # unit steps: acados scales stage k's cost by its step length
+        # (the discrete dynamics carry δT themselves), which would weigh J_p's stages 1 … N−1
+        # by δT against the terminal one (measured: 2x on 2 s steps, other optima)
         s.integrator_type = "DISCRETE"
         s.nlp_solver_type = "SQP_RTI" if o.nlp_solver == "rti" else "SQP"
         s.qp_solver = o.qp_solver
