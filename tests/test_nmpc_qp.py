@@ -7,7 +7,8 @@ linearised constraints and bounds, H̃ = V|Λ|Vᵀ the eigen-reflected Hessian o
 (CasADi's default ``convexify_strategy``, margin 1e-7). It is convex, so ipopt solves it to
 1e-12; a QP solver through sqpmethod must return the same step. The states are a UAV flying
 at an NFZ, beside it, far away, near it heading off, and in a hard turn towards it
-(where qrqp leaves the bank bounds: shown, not refused — it is the shipped default).
+(where qrqp leaves the bank bounds: shown, not refused — it is selectable, no longer the
+default, and the planner's answer check catches it: tests/test_answer_checks.py).
 """
 
 from __future__ import annotations
@@ -126,7 +127,7 @@ def test_condensed_rti_step_solves_its_qp(form, qpsol, states):
 
 def test_qrqp_leaves_the_bounds_in_the_hard_turn(form):
     """Why qrqp is not the reference above: on the hard-turn QP its step leaves the bank
-    bounds while qpOASES's is ipopt's (qrqp is the shipped default; left as it is)."""
+    bounds while qpOASES's is ipopt's (qrqp stays selectable; the answer check flags it)."""
     pl, calls = _rti(form, qpsol="qrqp", transcription="single-shooting")
     d, args = _cold_step(pl, calls, STATES[4])
     w = args["x0"] + d

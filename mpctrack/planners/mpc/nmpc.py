@@ -24,7 +24,8 @@ measured X_0 (a parameter), rate and NFZ constraints functions of the banks — 
 one small dense QP (:meth:`NMPC._build_condensed`).
 
 Solvers (option ``solver``, one planner): ``ipopt``; ``sqpmethod`` with a QP solver
-(``qpsol``: ``qrqp``, ``osqp``, ``hpipm``, and the dense active-set ``daqp``, ``qpoases``);
+(``qpsol``: ``piqp`` by default, ``qrqp``, ``osqp``, ``hpipm``, ``proxqp``, ``highs``, and
+the dense active-set ``daqp``, ``qpoases``);
 ``fatrop`` (structure detected); ``rti`` — real-time iteration, one SQP step per decision
 from the shifted solution. Refused, measured (tests/test_nmpc_qp.py): hpipm with NFZ slacks
 or condensed, DAQP with NFZ slacks in multiple shooting, fatrop condensed.
@@ -65,9 +66,15 @@ class NMPCOptions(MPCOptions):
 
     solver: Literal["ipopt", "sqpmethod", "fatrop", "rti"] = option(
         "ipopt | sqpmethod | fatrop | rti (one SQP step per decision)", default="ipopt")
-    qpsol: Literal["qrqp", "osqp", "hpipm", "daqp", "qpoases"] = option(
-        "QP solver of sqpmethod and rti (daqp, qpoases: dense active-set solvers, best with "
-        "transcription = single-shooting)", default="qrqp")
+    qpsol: Literal["piqp", "qrqp", "osqp", "hpipm", "daqp", "qpoases", "proxqp", "highs"] = option(
+        "QP solver of sqpmethod and rti, CasADi's conic plugins: piqp (default: interior "
+        "point, sparse; measured the fastest plugin with no answer failing the checks on "
+        "the ch4/ch5 RTI closed loops, still air, wind and NFZ slacks); hpipm, osqp, proxqp, "
+        "highs; daqp, qpoases (dense active-set, best with transcription = single-shooting); "
+        "qrqp reports success on wrong answers (CasADi 3.8.2: 66 of 400 RTI steps of "
+        "ch4-flight-test-w3's nmpc-wind left the bank bounds by up to 0.38 rad, "
+        "tests/test_answer_checks.py; the answer check makes them counted failures)",
+        default="piqp")
     transcription: Literal["multiple-shooting", "single-shooting"] = option(
         "multiple-shooting: states are decision variables, tied by gap constraints; "
         "single-shooting (condensed): the N bank commands (and NFZ slacks) are the only "
@@ -281,6 +288,8 @@ class NMPC(MPCProblem):
             qp.update(print_iter=False, print_header=False, print_info=False)
         elif opts.qpsol == "qpoases":
             qp.update(printLevel="none")
+        elif opts.qpsol == "highs":
+            qp["highs"] = {"output_flag": False}
         elif opts.qpsol == "osqp":
             qp["osqp"] = {"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True,
                           "max_iter": 10000}
