@@ -21,10 +21,7 @@ Run from the repository root::
 (d) Open loop on common states: along A*'s closed loop on every table-5.x row, every
     planner (greedy, NMPC per solver, NMPC seeded by A*, LTV-MPC) plans from the same
     observation; mean J_p against A*'s, share of decisions better or worse.
-(j) The issue-15 and issue-23 targets, to JSON (benchmarks/nmpc_targets.py): every solver on
-    common inputs, do-mpc and acados (RTI and SQP, PARTIAL_CONDENSING_HPIPM, where
-    ``mpctrack peers install acados`` has run) on the same OCP, Gauss-Newton against exact
-    RTI, compiles per weight sweep; ``--quick`` runs (j) only.
+(j) Issue 15/23 targets to JSON (nmpc_targets.py; acados too); ``--quick`` runs (j) only.
 
 NMPC/LTV variants derive from each row's A* variant (horizon, δT, predictor, prediction,
 cost). Every number printed is measured in this run; none is hard-coded.
@@ -45,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from mpctrack import find_formulation, load_formulation, simulate
+from mpctrack.experiments.acados_peer import AcadosOptions  # the peer, not instrumented
 from mpctrack.interfaces import Decision
 from mpctrack.planners.mpc.ltv import LTVMPC, LTVOptions
 from mpctrack.planners.mpc.nmpc import NMPC, NMPCOptions
@@ -81,11 +79,7 @@ SEARCH_ONLY = {"branching", "heuristic", "max_expansions", "bank_values"}
 def derive(form: Formulation, base_variant: str, kind: str, **opts: Any) -> PlannerSpec:
     """An ``nmpc``/``ltv-mpc``/``acados`` variant with the search variant's shared options."""
     base = form.planners[base_variant].options
-    if kind == "acados":  # the peer (mpctrack.experiments.acados_peer), not instrumented
-        from mpctrack.experiments.acados_peer import AcadosOptions
-        cls: type = AcadosOptions
-    else:
-        cls = NMPCOptions if kind == "nmpc" else LTVOptions
+    cls = {"nmpc": NMPCOptions, "ltv": LTVOptions, "acados": AcadosOptions}[kind]
     names = {f.name for f in dataclasses.fields(cls)}
     kw = {f.name: getattr(base, f.name) for f in dataclasses.fields(base) if f.name in names}
     kw.update(opts)
