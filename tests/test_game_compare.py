@@ -231,3 +231,19 @@ def test_process_pool_gives_the_serial_numbers(tmp_path: Path) -> None:
     pool, f2 = compare_games([s], tmp_path / "b", names, workers=2)
     assert f1 == f2 == 0
     assert serial[cols].to_json() == pool[cols].to_json()
+
+
+@needs_gambit
+def test_shipped_board_games_agree_with_gambit(tmp_path: Path) -> None:
+    """Real ch. 6 games (ch6-high, 3 × 3 boards): the package's pure equilibria are
+    Gambit's, its zero-sum values Gambit's to 1e-6."""
+    from mpctrack.reproduce.game_solvers import INSTANCES
+
+    names = ["tabu-nash", "pure-enum", "zero-sum-lp", "double-oracle", "gambit-enumpure",
+             "gambit-lp"]
+    df, failed = compare_games([INSTANCES / "games-ch6-high.nash-3x3"], tmp_path, names)
+    assert failed == 0 and len(df) == 10 * len(names)
+    checked = df[df["solver"].isin(["tabu-nash", "pure-enum", "zero-sum-lp",
+                                    "double-oracle"])]
+    assert checked["agree_gambit"].astype(bool).all()
+    assert (df[df["solver"] == "pure-enum"]["equilibria"] > 0).any()  # some have pure ones
