@@ -83,7 +83,7 @@ def derive(form: Formulation, base_variant: str, kind: str, **opts: Any) -> Plan
     names = {f.name for f in dataclasses.fields(cls)}
     kw = {f.name: getattr(base, f.name) for f in dataclasses.fields(base) if f.name in names}
     kw.update(opts)
-    bench_kind = {"nmpc": "bench-nmpc", "ltv": "bench-ltv"}.get(kind, kind)
+    bench_kind = {"nmpc": "bench-nmpc", "ltv": "bench-ltv", "acados": "acados-peer"}[kind]
     label = kind if not opts else f"{kind}[{','.join(f'{k}={v}' for k, v in opts.items())}]"
     return PlannerSpec(label, bench_kind, cls(**kw))
 

@@ -148,7 +148,7 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
     for label, o in ACADOS_SOLVERS if acados_why is None else []:
         spec = with_horizon(derive(form, variant, "acados", nfz_substeps=1, **o), n)
         try:
-            pl, build_s = build(PlannerSpec(label, "acados", spec.options))
+            pl, build_s = build(PlannerSpec(label, "acados-peer", spec.options))
         except (ConfigValueError, FormulationError, RuntimeError, OSError) as err:
             refused[label] = out["acados"]["why"] = f"{type(err).__name__}: {err}"
             print(f"  {label}: not built: {err}")

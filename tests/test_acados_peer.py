@@ -13,6 +13,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import stat
+import subprocess
+import sys
 import textwrap
 
 import numpy as np
@@ -124,6 +126,22 @@ def test_a_failed_install_leaves_the_previous_one_and_says_why(tmp_path, monkeyp
         p.parse_args(["peers", "install", "nothing"])
 
 
+def test_the_peer_is_internal_and_the_plugin_makes_it_a_public_kind():
+    """Not listed (the suites that fly every listed planner would build a solver per random
+    world); ``--plugin mpctrack.experiments.acados_planner`` names it ``acados``, here in a
+    child process so that this one's registry stays as the other suites see it."""
+    from mpctrack.problem import registry
+
+    assert "acados-peer" not in registry.planners() and "acados" not in registry.planners()
+    assert "acados-peer" in registry.planners(include_internal=True)
+    code = ("from mpctrack.problem import registry; registry.load_plugins("
+            "['mpctrack.experiments.acados_planner']); "
+            "e = registry.planners()['acados']; print(e.options.__name__)")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert run.stdout.strip() == "AcadosOptions"
+
+
 def test_a_leftover_casadi_makes_the_peer_unavailable(tmp_path):
     _fake_wheel(tmp_path)
     (tmp_path / acados_env.MARKER).write_text("{}")
@@ -178,22 +196,26 @@ def _formulation(tmp_path):
         compile = false
         greedy_init = false
         {COST}
-        [planners.acados]
-        kind = "acados"
-        horizon = 6
-        step_s = 2.0
-        greedy_init = false
-        wrapper = "ctypes"
-        {COST}
         """)
     path = tmp_path / "acados-test.toml"
     path.write_text(text)
     return load_formulation(path)
 
 
+def _acados_spec(form, **changes):
+    """The peer on the nmpc variant's problem (horizon, δT, cost), ctypes wrapper."""
+    o = form.planners["nmpc"].options
+    opts = acados_peer.AcadosOptions(horizon=o.horizon, step_s=o.step_s, cost=o.cost,
+                                     greedy_init=False, wrapper="ctypes")
+    return PlannerSpec("acados", "acados-peer", dataclasses.replace(opts, **changes))
+
+
 def _planner(form, variant, **changes):
-    spec = form.planners[variant]
-    spec = PlannerSpec(spec.name, spec.kind, dataclasses.replace(spec.options, **changes))
+    if variant == "acados":
+        spec = _acados_spec(form, **changes)
+    else:
+        spec = form.planners[variant]
+        spec = PlannerSpec(spec.name, spec.kind, dataclasses.replace(spec.options, **changes))
     return make_planners(form, spec, _streams(0, 1))[0][0]
 
 
@@ -241,8 +263,7 @@ def test_acados_sqp_agrees_with_converged_ipopt_and_passes_the_checks(tmp_path):
 @needs_acados
 def test_acados_rti_closed_loop_keeps_out_of_the_nfzs_and_rebuilds_nothing(tmp_path):
     form = _formulation(tmp_path)
-    spec = form.planners["acados"]
-    res = simulate(form, spec, seed=0, duration=40.0)
+    res = simulate(form, _acados_spec(form), seed=0, duration=40.0)
     assert res.metrics["nfz_incursions"] == 0
     # measured: 1 of 40 — an RTI "success" whose rollout goes 4.2 m inside R + margin (its
     # one step satisfies the linearised constraint only), caught by the core's check

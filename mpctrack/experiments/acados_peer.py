@@ -1,5 +1,5 @@
 """The chapter-5 OCP in acados (issue 23 item 5): a peer for ``compare``, the benchmark and
-closed loop (planner ``acados``).
+closed loop (planner ``acados`` with ``--plugin mpctrack.experiments.acados_planner``).
 
 The OCP is posed from the package's own sources, not a hand copy: the discrete dynamics
 are the shared model's exact arc over δT (:meth:`~mpctrack.dynamics.models.DubinsAircraft.step`,
@@ -329,9 +329,13 @@ def _unavailable_error() -> None:
         raise ConfigValueError("kind", why)
 
 
-@register_planner("acados", AcadosOptions)
-def _acados(ctx: Context, opts: AcadosOptions) -> AcadosNMPC:
-    """acados (SQP_RTI or SQP, HPIPM) on the same OCP as nmpc, from the same model and costs."""
+@register_planner("acados-peer", AcadosOptions, internal=True)
+def acados_planner(ctx: Context, opts: AcadosOptions) -> AcadosNMPC:
+    """acados (SQP_RTI or SQP, HPIPM) on the same OCP as nmpc, from the same model and costs.
+
+    Registered internal (the benchmark's and compare's own, not listed: the suites that fly
+    every listed planner on random worlds would generate a solver per world); formulations
+    name it as kind ``acados`` with ``--plugin mpctrack.experiments.acados_planner``."""
     _unavailable_error()
     return AcadosNMPC(ctx, opts)
 
@@ -358,4 +362,4 @@ def make_acados_peer(iset: Any, ctx: Any, over: dict[str, Any]) -> AcadosNMPC:
         raise FormulationError(ARGS, "--planners", f"acados: {err}") from None
 
 
-__all__ = ["AcadosNMPC", "AcadosOptions", "make_acados_peer"]
+__all__ = ["AcadosNMPC", "AcadosOptions", "acados_planner", "make_acados_peer"]
