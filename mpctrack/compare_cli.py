@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,17 @@ from mpctrack.cli_args import split_top
 from mpctrack.problem.config import FormulationError
 
 ARGS = "<command line>"
+
+
+def _share(text: str) -> float:
+    """``--share``: a number in (0, 1]."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not 0 < v <= 1:
+        raise FormulationError(ARGS, "--share", f"a share in (0, 1] expected, got {text!r}")
+    return v
 
 
 
@@ -52,6 +64,9 @@ def add_parsers(add: Any) -> None:
                         "default all)")
     c.add_argument("--warm", action="store_true", help="also solve warm along each sequence")
     c.add_argument("--repeats", type=_positive_int("--repeats"), default=3)
+    c.add_argument("--share", type=_share, default=0.95,
+                   help="share of instances a solver must reach an accuracy on to be named "
+                        "the fastest at it")
     c.add_argument("--out", default="runs/compare")
     c.add_argument("--workers", type=_positive_int("--workers"), default=2)
     c.add_argument("--executor", choices=("serial", "processes", "dask"), default=None)
@@ -163,7 +178,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     labels = [x for x in split_top(args.planners or "") if x]
     if not labels:
         raise FormulationError(ARGS, "--planners", "name at least one planner")
-    opts = CompareOptions(repeats=args.repeats, warm=args.warm)
+    opts = CompareOptions(repeats=args.repeats, warm=args.warm, best_share=args.share)
     executor = args.executor or ("dask" if args.scheduler else "processes")
     df = compare(args.instances, labels, args.out, opts, executor, args.workers,
                  args.scheduler, args.resume, progress=True)

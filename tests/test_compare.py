@@ -85,13 +85,18 @@ def _brute_force(set_dir: Path, i: int) -> float:
 @pytest.mark.parametrize("cost", ["thesis", "nonflat"])
 def test_astar_b3_n4_has_gap_zero_against_enumeration(sets: dict[str, Path], cost: str,
                                                       tmp_path: Path) -> None:
-    df = compare(sets[cost], ["a3"], tmp_path, EXACT, figures=False)
-    assert (df["ref_source"] == "enum(b=3)").all()
-    assert (df["gap"] == 0).all()
-    np.testing.assert_allclose(df["cost"], df["ref"], rtol=0, atol=1e-9)
+    df = compare(sets[cost], ["a3"], tmp_path, EXACT, figures=False).sort_values("instance")
+    ref_line = next(x for x in map(json.loads, (tmp_path / "solves.jsonl").read_text()
+                                   .splitlines()) if x["mode"] == "ref")
+    enum = np.array([r["enum"] for r in sorted(ref_line["rows"], key=lambda r: r["instance"])])
+    assert all(r["enum_b"] == 3 for r in ref_line["rows"])
+    # A* at b = 3 is the b = 3 optimum: the enumeration's, and brute force's
+    np.testing.assert_allclose(df["cost"], enum, rtol=0, atol=1e-9)
     for i in (0, 3):
-        assert df.loc[df["instance"] == i, "ref"].iloc[0] == pytest.approx(
-            _brute_force(sets[cost], i), abs=1e-9)
+        assert enum[i] == pytest.approx(_brute_force(sets[cost], i), abs=1e-9)
+    # J_ref is the best known (a continuous plan may beat the b = 3 grid), never above it
+    assert (df["ref"].to_numpy() <= enum + 1e-12).all() and (df["gap"] >= 0).all()
+    assert ((df["gap"] == 0) == (df["ref_source"] == "enum(b=3)")).all()
     if cost == "nonflat":  # the non-flat variant is never zero here (the thesis's often is)
         assert (df["ref"] > 1e-6).all()
 

@@ -73,6 +73,9 @@ class CompareOptions:
                              default=8)
     gap_shift: float = option("s of gap = (J − J_ref)/(J_ref + s), cost units", gt=0,
                               default=1.0)
+    best_share: float = option("share of instances a solver must reach an accuracy on to be "
+                               "named the fastest at it (the report only)", gt=0, le=1,
+                               default=0.95)
 
 
 class FrozenPredictor:
@@ -436,7 +439,7 @@ def compare(instances: str | Path | Sequence[str | Path], planners: Sequence[str
     df.attrs["failures"] = [f"{t.label} ({t.mode}) on {t.set_dir}: {m}" for t, m in failures]
     df.attrs["n_failed"] = compare_report.count_failed(df, failures)
     if out is not None:
-        compare_report.write(df, Path(out), failures, figures)
+        compare_report.write(df, Path(out), failures, figures, opts.best_share)
     return df
 
 
