@@ -14,14 +14,17 @@ re-evaluated here from the path with the costs module (not the planner's own num
 the NFZ violation at the plan's nodes, the time (median of ``repeats``), iterations,
 status and failure (an exception, a solver failure or a fallback).
 
-The **reference** of an instance is the least of: exhaustive enumeration of the b^N bank
-sequences for the largest b with b^N ≤ ``enum_budget`` (proven optimal for that
-discretisation), A* with the admissible reach heuristic (:func:`~mpctrack.planners.search.
-astar_search`) at the finest branching b ≤ ``astar_b_max`` whose search finishes within
-``astar_expansions`` (proven optimal for that b), the best of a multistart NLP (IPOPT
-from ``multistart`` guesses: constant banks, random sequences, the enumeration's best;
-not proven), and every solver's own result on it (so every gap is ≥ 0; the record says
-which one set the reference). gap = (J − J_ref)/(J_ref + ``gap_shift``).
+The **reference** of an instance (:mod:`mpctrack.experiments.references`): the best plan
+known (enumeration of the b^N bank sequences, A* at the finest branching that finishes, a
+multistart NLP, branch-and-bound centres) and a proven lower bound; J_ref is the least of
+that best plan and every solver's own result on the instance (so every gap is ≥ 0; the
+record says which one set it). gap = (J − J_ref)/(J_ref + ``gap_shift``).
+
+Only planners that have ``plan(observation)`` can be compared: the predictive ones
+(greedy, astar, nmpc, ltv-mpc and their variants), the peers, and plugin planners that
+have it; any other label is refused before any work (:func:`check_solvable`). A solve that
+raises, or a task that fails whole (its worker died), is that solver's failure on those
+instances; every other result is kept, and the report counts them.
 
 Results: ``DIR/solves.jsonl`` (raw, one line per solver run over a set; ``resume`` skips
 what is there), ``DIR/results.jsonl`` (one line per instance and solver, with ``planner``
