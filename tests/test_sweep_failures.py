@@ -1,6 +1,7 @@
 """``bench`` / ``reproduce`` sweeps lose nothing (issue 24, item 1): a planner that raises
-an exception that cannot be pickled, or that kills its worker process, is that job's
-failure only; and the ``--resume`` key ignores options left at their defaults."""
+an exception that cannot be pickled, one that kills its worker process, or a plugin that
+cannot be imported in the worker, is that job's failure only, reported in one line; and
+the ``--resume`` key ignores options left at their defaults."""
 
 from __future__ import annotations
 
@@ -72,21 +73,27 @@ def plugin(tmp_path_factory: pytest.TempPathFactory) -> str:
 def test_a_crash_and_an_unpicklable_error_fail_only_their_jobs(plugin: str,
                                                                tmp_path: Path) -> None:
     arena = str(find_formulation("demo-arena"))
+    broken = tmp_path / "t24_broken.py"  # a plugin that cannot be imported
+    broken.write_text("raise ImportError('t24: a missing dependency')\n")
     bad = [Job(arena, "t24-crash", 0, 5.0, plugins=(plugin,)),
-           Job(arena, "t24-odd", 0, 5.0, plugins=(plugin,))]
+           Job(arena, "t24-odd", 0, 5.0, plugins=(plugin,)),
+           Job(arena, "random-arcs", 2, 5.0, plugins=(plugin, str(broken)))]
     good = [Job(arena, "random-arcs", s, 5.0, plugins=(plugin,)) for s in range(2)]
     records, failures = run_sweep(bad + good, tmp_path, executor="processes", workers=2,
                                   progress=False)
     assert sorted(r["seed"] for r in records) == [0, 1]
     assert {r["planner"] for r in records} == {"random-arcs"}
-    why = {j.planner: msg for j, msg in failures}
-    assert set(why) == {"t24-crash", "t24-odd"}
-    assert why["t24-crash"].startswith("WorkerDied: the worker process died")
-    assert "OddError: odd 1 2" in why["t24-odd"]
+    why = {(j.planner, j.seed): msg for j, msg in failures}
+    assert set(why) == {("t24-crash", 0), ("t24-odd", 0), ("random-arcs", 2)}
+    assert why["t24-crash", 0].startswith("WorkerDied: the worker process died")
+    assert "OddError: odd 1 2" in why["t24-odd", 0]
+    assert why["random-arcs", 2] == (f"mpctrack.problem.config.FormulationError: plugin "
+                                     f"{broken}: <plugin>: ImportError: t24: a missing "
+                                     "dependency")
     assert len(list(iter_records(tmp_path))) == 2
     # the serial executor reports the same failures
     _, serial = run_sweep(bad[1:], None, executor="serial", progress=False)
-    assert [m for _, m in serial] == [why["t24-odd"]]
+    assert [m for _, m in serial] == [why["t24-odd", 0], why["random-arcs", 2]]
 
 
 def test_the_resume_key_ignores_options_at_their_defaults(tmp_path: Path) -> None:
