@@ -12,9 +12,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import runpy
 import stat
-import subprocess
-import sys
 import textwrap
 
 import numpy as np
@@ -126,20 +125,19 @@ def test_a_failed_install_leaves_the_previous_one_and_says_why(tmp_path, monkeyp
         p.parse_args(["peers", "install", "nothing"])
 
 
-def test_the_peer_is_internal_and_the_plugin_makes_it_a_public_kind():
+def test_the_peer_is_internal_and_the_plugin_makes_it_a_public_kind(monkeypatch):
     """Not listed (the suites that fly every listed planner would build a solver per random
-    world); ``--plugin mpctrack.experiments.acados_planner`` names it ``acados``, here in a
-    child process so that this one's registry stays as the other suites see it."""
+    world); the plugin module ``mpctrack.experiments.acados_planner`` names it ``acados``
+    (run here on a copy of the registry, so that the other suites see it unchanged)."""
     from mpctrack.problem import registry
 
     assert "acados-peer" not in registry.planners() and "acados" not in registry.planners()
     assert "acados-peer" in registry.planners(include_internal=True)
-    code = ("from mpctrack.problem import registry; registry.load_plugins("
-            "['mpctrack.experiments.acados_planner']); "
-            "e = registry.planners()['acados']; print(e.options.__name__)")
-    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
-    assert run.stdout.strip() == "AcadosOptions"
+    monkeypatch.setattr(registry, "_PLANNERS", dict(registry._PLANNERS))
+    runpy.run_module("mpctrack.experiments.acados_planner")
+    entry = registry.planners()["acados"]
+    assert entry.options is acados_peer.AcadosOptions
+    assert entry.factory is acados_peer.acados_planner
 
 
 def test_a_leftover_casadi_makes_the_peer_unavailable(tmp_path):
