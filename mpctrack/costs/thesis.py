@@ -44,6 +44,8 @@ cost value.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -77,6 +79,7 @@ __all__ = [
     "shadow_cost",
     "target_stage_cost",
     "tracking_cost",
+    "cost_weights",
     "uav_stage_cost",
 ]
 
@@ -279,24 +282,43 @@ def fov_cost(x: Any, y: Any, psi: Any, tx: Any, ty: Any, pan: float = 0.0,
     return 1.0 - cos_err * cos_err
 
 
+def cost_weights(opts: CostOptions) -> dict[str, float]:
+    """The weights of J_i^d (eq. 5.7) by name: ``w_e``, ``w_o``, ``w_sh``, ``w_f``,
+    ``w_track`` and ``term:<i>`` for the i-th user term — the numbers
+    :func:`uav_stage_cost` multiplies its terms by (its ``weights`` argument overrides
+    them, e.g. with CasADi parameters: one compiled NMPC serves every value)."""
+    w = {"w_e": opts.w_e, "w_o": opts.w_o, "w_sh": opts.w_sh, "w_f": opts.w_f,
+         "w_track": opts.w_track}
+    w.update({f"term:{i}": t.weight for i, t in enumerate(opts.terms)})
+    return w
+
+
 def uav_stage_cost(x: Any, y: Any, psi: Any, tx: Any, ty: Any, scene: Scene,
-                   opts: CostOptions, pan: float = 0.0, xp: Namespace = NP) -> Any:
+                   opts: CostOptions, pan: float = 0.0, xp: Namespace = NP,
+                   weights: Mapping[str, Any] | None = None) -> Any:
     """J_i^d = w_e J_e + w_o J_o + w_f J_f + w_sh J_sh^d, eq. (5.7), plus the user terms
-    Σ w_u f_u of ``opts.terms`` (each ≥ 0, :mod:`mpctrack.costs.user`)."""
+    Σ w_u f_u of ``opts.terms`` (each ≥ 0, :mod:`mpctrack.costs.user`).
+
+    Which terms are summed is decided by ``opts`` (a term whose weight is 0 there is left
+    out); the weights they are multiplied by are ``weights`` (names of
+    :func:`cost_weights`; default: ``opts``'s own numbers)."""
+    w = cost_weights(opts) if weights is None else weights
     r_cr = scene.nfz_margin if opts.r_cr is None else opts.r_cr
     mu = opts.smooth_m
-    j = opts.w_e * range_cost(x, y, tx, ty, opts.r_min, opts.r_max, opts.eps, mu, xp)
+    j = w["w_e"] * range_cost(x, y, tx, ty, opts.r_min, opts.r_max, opts.eps, mu, xp)
     if opts.w_o > 0:
-        j = j + opts.w_o * nfz_cost(x, y, scene.nfz_centers, scene.nfz_radii, r_cr, mu, xp)
+        j = j + w["w_o"] * nfz_cost(x, y, scene.nfz_centers, scene.nfz_radii, r_cr, mu, xp)
     if opts.w_sh > 0:
-        j = j + opts.w_sh * shadow_cost(x, y, tx, ty, scene.occ_centers, opts.r_sh, opts.c1,
+        j = j + w["w_sh"] * shadow_cost(x, y, tx, ty, scene.occ_centers, opts.r_sh, opts.c1,
                                         mu, xp)
     if opts.w_f > 0:
-        j = j + opts.w_f * fov_cost(x, y, psi, tx, ty, pan, opts.fov_form, xp)
+        j = j + w["w_f"] * fov_cost(x, y, psi, tx, ty, pan, opts.fov_form, xp)
     if opts.terms:
-        j = j + user_terms_cost(x, y, tx, ty, scene, opts.terms, xp)
+        terms = opts.terms if weights is None else type(opts.terms)(
+            dataclasses.replace(t, weight=w[f"term:{i}"]) for i, t in enumerate(opts.terms))
+        j = j + user_terms_cost(x, y, tx, ty, scene, terms, xp)
     if opts.w_track > 0:  # ours, off by default (CostOptions.w_track)
-        j = j + opts.w_track * tracking_cost(x, y, tx, ty, opts.track_distance, mu, xp)
+        j = j + w["w_track"] * tracking_cost(x, y, tx, ty, opts.track_distance, mu, xp)
     return j
 
 

@@ -11,6 +11,11 @@ compiler flags, in ``$MPCTRACK_CACHE`` or ``~/.cache/mpctrack``,
 so the compiler runs once per structure and machine, not once per run. Concurrent runs
 (the sweep executors) compile into a temporary name and rename atomically.
 
+Every compile (a cache miss) prints one line on stderr, ``mpctrack: compiled <what> (7.1 s,
+cached at <path>)``, and :func:`compile_count` counts them. The cost weights are parameters
+of the compiled functions (``weights_as_params``, :mod:`~mpctrack.planners.mpc.core`), not
+constants baked into the source, so a sweep of a weight reuses one library.
+
 Without a C compiler (``$CC``, ``cc``, ``gcc``, ``clang``): one warning line on stderr per
 process, and the interpreted functions are used.
 """
@@ -24,6 +29,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -60,9 +66,16 @@ def _key(text: str) -> str:
     return hashlib.sha256("\n".join([casadi.__version__, *FLAGS, text]).encode()).hexdigest()
 
 
-def _library(key: str, stem: str, source: Any) -> Path | None:
+def compile_count() -> int:
+    """How many times this process ran the C compiler (cache misses), e.g. 1 for a sweep of
+    one cost weight over 5 values (the weights are parameters of the compiled code)."""
+    return len(COMPILES)
+
+
+def _library(key: str, stem: str, source: Any, t0: float | None = None) -> Path | None:
     """The shared library of ``key``: from the cache, or compiled into it from the C text
-    that ``source()`` returns (only called on a cache miss)."""
+    that ``source()`` returns (only called on a cache miss), announced on stderr with the
+    time it took since ``t0`` (default: from here)."""
     cc = compiler()
     if cc is None:
         _warn("no C compiler found ($CC, cc, gcc, clang)")
@@ -72,6 +85,7 @@ def _library(key: str, stem: str, source: Any) -> Path | None:
     if lib.exists():
         return lib
     folder.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter() if t0 is None else t0
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         src = Path(tmp) / f"{stem}.c"
         src.write_text(source())
@@ -83,6 +97,8 @@ def _library(key: str, stem: str, source: Any) -> Path | None:
             return None
         os.replace(out, lib)
     COMPILES.append(key)
+    print(f"mpctrack: compiled {stem} ({time.perf_counter() - t0:.1f} s, cached at {lib})",
+          file=sys.stderr)
     return lib
 
 
@@ -121,8 +137,9 @@ def compiled_nlpsol(name: str, plugin: str, nlp: dict[str, Any], opts: dict[str,
 
     alias = cache_dir() / f"nlp_{plugin}_{key[:24]}.so"  # → the library of its C text
     if not alias.exists():
+        t0 = time.perf_counter()
         source = _source(generate)
-        lib = _library(_key(source), "nlp", lambda: source)  # identical C compiles once
+        lib = _library(_key(source), "nlp", lambda: source, t0)  # identical C compiles once
         if lib is None:
             return None
         tmp = alias.with_name(f"{alias.name}.{os.getpid()}.tmp")
@@ -151,4 +168,4 @@ def compiled_functions(stem: str, functions: Sequence[casadi.Function]
     return [casadi.external(f.name(), str(lib)) for f in functions]
 
 
-__all__ = ["cache_dir", "compiled_functions", "compiled_nlpsol", "compiler"]
+__all__ = ["cache_dir", "compile_count", "compiled_functions", "compiled_nlpsol", "compiler"]

@@ -52,6 +52,7 @@ import numpy as np
 
 from mpctrack.costs.thesis import (
     Scene,
+    cost_weights,
     depth_weights,
     fov_cost,
     overlap_cost,
@@ -151,6 +152,12 @@ class MPCOptions(SearchOptions):
         "tolerance of the answer check on the NFZ constraints d_i + s ≥ R_i + nfz_margin at "
         "the constraint points of the re-rolled plan, m",
         ge=0, default=0.5)
+    weights_as_params: bool = option(
+        "the cost weights (w_e, w_o, w_sh, w_f, w_track, the user terms', w_ov, the slack's "
+        "w_s, the depth weights of α) enter the compiled functions as parameters, so one "
+        "compile serves every value of them (which terms exist is still decided by weight "
+        "> 0); false: constants of the graph (one compile per value)",
+        default=True)
     compile: bool = option(
         "generate C for the CasADi functions and build it with the system compiler (cached "
         "on disk per problem structure, mpctrack.planners.mpc.codegen); without a compiler, "
@@ -203,6 +210,16 @@ class MPCProblem:
         self.slack = self.Kn > 0 and opts.nfz_slack > 0
         self.n_partners = len(ctx.formulation.uavs) - 1 if opts.w_ov > 0 else 0
         self.reach = self.ac.speed * self.dT * self.N
+        # the numbers that enter the compiled functions as parameters, not constants
+        # (option weights_as_params): J_i^d's weights, w_ov, w_s and the depth weights
+        weights = dict(cost_weights(self.cost_opt))
+        if self.n_partners:
+            weights["w_ov"] = opts.w_ov
+        if self.slack:
+            weights["w_s"] = opts.nfz_slack
+        weights.update({f"depth:{k}": float(w) for k, w in enumerate(self.weights)})
+        self.weight_names = list(weights)
+        self.weight_values = np.array(list(weights.values()), float)
         self.nfz_slot_ids: list[int | None] = [None] * self.Kn
         self.occ_slot_ids: list[int | None] = [None] * self.Ko
         self.stored: Stored | None = None
@@ -214,7 +231,25 @@ class MPCProblem:
 
     # ------------------------------------------------------------ symbolic pieces
     def n_params(self) -> int:
-        return 2 * self.N + 3 * self.Kn + 2 * self.Ko + self.n_partners * (2 * self.N + 1)
+        return (2 * self.N + 3 * self.Kn + 2 * self.Ko + self.n_partners * (2 * self.N + 1)
+                + self.n_weights())
+
+    def n_weights(self) -> int:
+        """Weights passed as parameters (the tail of ``p``; 0 with ``weights_as_params``
+        off: they are constants of the graph)."""
+        return len(self.weight_names) if self.opts.weights_as_params else 0
+
+    def weight_numbers(self) -> dict[str, float]:
+        """Name → the weight's value (:attr:`weight_names`)."""
+        return dict(zip(self.weight_names, self.weight_values.tolist(), strict=True))
+
+    def weight_symbols(self, w: Any) -> dict[str, Any]:
+        """Name → the weight in the compiled functions: the entries of ``w`` (the tail of the
+        NLP parameters, or LTV's weight input), or the numbers with ``weights_as_params``
+        off (``w`` is then ignored)."""
+        if not self.n_weights():
+            return self.weight_numbers()
+        return {n: w[i] for i, n in enumerate(self.weight_names)}
 
     def split_params(self, p: Any) -> tuple[Any, Any, Any, list[tuple[Any, Any]]]:
         """``p`` → targets (2, N), NFZ slots (3, Kn), occluder slots (2, Ko), partners."""
@@ -232,28 +267,31 @@ class MPCProblem:
         return tgt, nfz, occ, partners
 
     def stage_cost(self, x: Any, y: Any, psi: Any, tx: Any, ty: Any, occ: Any,
-                   partner_xy: Sequence[tuple[Any, Any, Any]] = ()) -> Any:
-        """w-less J_i^d (eq. 5.7) in CasADi: every term from :mod:`mpctrack.costs.thesis`.
+                   partner_xy: Sequence[tuple[Any, Any, Any]] = (),
+                   w: dict[str, Any] | None = None) -> Any:
+        """w-less J_i^d (eq. 5.7) in CasADi: every term from :mod:`mpctrack.costs.thesis`,
+        multiplied by the weights ``w`` (:meth:`weight_symbols`; default the numbers).
 
         Distances there are floored at 1 µm (``costs.DIST_FLOOR``): a straight initial guess
         often runs exactly through a target dead ahead, where √ has no derivative (fatrop
         hung on the NaN before the floor).
         """
         o = self.cost_opt
+        w = self.weight_numbers() if w is None else w
         delta = self.opts.fov_smooth_m
         if delta > 0 and o.w_f > 0:  # J_f smoothed by δ (option fov_smooth_m)
             j = uav_stage_cost(x, y, psi, tx, ty, self.nfz_only, self.cost_no_fov, self.pan,
-                               CASADI)
-            j = j + o.w_f * fov_cost(x, y, psi, tx, ty, self.pan, o.fov_form, CASADI, delta)
+                               CASADI, w)
+            j = j + w["w_f"] * fov_cost(x, y, psi, tx, ty, self.pan, o.fov_form, CASADI, delta)
         else:
-            j = uav_stage_cost(x, y, psi, tx, ty, self.nfz_only, o, self.pan, CASADI)
+            j = uav_stage_cost(x, y, psi, tx, ty, self.nfz_only, o, self.pan, CASADI, w)
         origin = np.zeros((1, 2))
         for s in range(occ.shape[1]):  # eq. (5.5), one slot each, relative coordinates
             ox, oy = occ[0, s], occ[1, s]
-            j = j + o.w_sh * shadow_cost(x - ox, y - oy, tx - ox, ty - oy, origin, o.r_sh,
-                                         o.c1, o.smooth_m, CASADI)
+            j = j + w["w_sh"] * shadow_cost(x - ox, y - oy, tx - ox, ty - oy, origin, o.r_sh,
+                                            o.c1, o.smooth_m, CASADI)
         for px, py, on in partner_xy:  # no-overlap, thesis 5.6.1
-            j = j + self.opts.w_ov * on * overlap_cost(x, y, px, py, tx, ty, CASADI)
+            j = j + w["w_ov"] * on * overlap_cost(x, y, px, py, tx, ty, CASADI)
         return j
 
     def substep_positions(self, xk: Any, u: Any) -> list[tuple[Any, Any]]:
@@ -352,6 +390,8 @@ class MPCProblem:
                 parts += [partners[q].reshape(-1), [1.0]]
             else:
                 parts += [np.zeros(2 * self.N), [0.0]]
+        if self.n_weights():
+            parts.append(self.weight_values)
         return np.concatenate(parts)
 
     def exact_cost(self, xs: np.ndarray, stage: Any) -> float:

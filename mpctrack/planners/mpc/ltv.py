@@ -138,9 +138,11 @@ class LTVMPC(MPCProblem):
         occ = casadi.SX.sym("occ", 2, self.Ko)
         part = casadi.SX.sym("part", 3, self.n_partners)
         pxy = [(part[0, q], part[1, q], part[2, q]) for q in range(self.n_partners)]
-        j = self.stage_cost(X[0], X[1], X[2], t[0], t[1], occ, pxy)
+        wsym = casadi.SX.sym("w", self.n_weights())  # weights_as_params: an input
+        j = self.stage_cost(X[0], X[1], X[2], t[0], t[1], occ, pxy, self.weight_symbols(wsym))
         hess, grad = casadi.hessian(j, X)
-        self.quad = casadi.Function("quad", [X, t, occ, part], [j, grad, hess]).map(N)
+        self.quad = casadi.Function("quad", [X, t, occ, part, wsym], [j, grad, hess]).map(N)
+        self._w_in = np.tile(self.weight_values[:self.n_weights(), None], (1, N))
         self.compiled = False
         if self.opts.compile:
             lib = compiled_functions("ltv", [self.dyn, self.sub, self.quad])
@@ -234,7 +236,8 @@ class LTVMPC(MPCProblem):
         F, Aj, Bj = (np.asarray(v) for v in self.dyn(X, ubar[None]))
         Aj = Aj.reshape(3, N, 3).transpose(1, 0, 2)  # (N, 3, 3)
         Bj = Bj.T  # (N, 3)
-        _, gq, hq = self.quad(xs[1:, :3].T, step.targets.T, np.tile(step.occ, (1, N)), part)
+        _, gq, hq = self.quad(xs[1:, :3].T, step.targets.T, np.tile(step.occ, (1, N)), part,
+                              self._w_in)
         gq = np.asarray(gq).T * self.weights[:, None]  # (N, 3)
         hq = np.asarray(hq).reshape(3, N, 3).transpose(1, 0, 2)
         ev, V = np.linalg.eigh(hq * self.weights[:, None, None])

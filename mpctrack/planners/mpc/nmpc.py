@@ -171,6 +171,7 @@ class NMPC(MPCProblem):
         h = self.dT / m
         p = casadi.SX.sym("p", self.n_params())
         tgt, nfz, occ, partners = self.split_params(p)
+        wt = self.weight_symbols(p[p.shape[0] - self.n_weights():])
         lay = Layout(nodes=N * m + 1)
         xs = [casadi.SX.sym(f"X_{j}", 4) for j in range(N * m + 1)]
         w, g = [], []
@@ -189,7 +190,7 @@ class NMPC(MPCProblem):
                 sj = casadi.SX.sym(f"S_{j}", Kn)
                 w.append(sj)
                 lay.slack.append(lay.add_w(Kn))
-                cost = cost + self.opts.nfz_slack * (casadi.sum1(sj) + 0.5 * casadi.sumsqr(sj))
+                cost = cost + wt["w_s"] * (casadi.sum1(sj) + 0.5 * casadi.sumsqr(sj))
             else:
                 lay.slack.append(np.zeros(0, int))
             if j < N * m:
@@ -209,8 +210,8 @@ class NMPC(MPCProblem):
             if j >= 1 and j % m == 0:  # J_i^d at node k + 1 = j / m, eq. (5.7), (5.11)
                 k = j // m - 1
                 pxy = [(q[0, k], q[1, k], on) for q, on in partners]
-                cost = cost + self.weights[k] * self.stage_cost(xj[0], xj[1], xj[2], tgt[0, k],
-                                                                tgt[1, k], occ, pxy)
+                cost = cost + wt[f"depth:{k}"] * self.stage_cost(
+                    xj[0], xj[1], xj[2], tgt[0, k], tgt[1, k], occ, pxy, wt)
         nlp = {"x": casadi.vertcat(*w), "p": p, "f": cost, "g": casadi.vertcat(*g)}
         return nlp, lay
 
@@ -224,6 +225,7 @@ class NMPC(MPCProblem):
         p = casadi.SX.sym("p", self.n_params())
         x0 = casadi.SX.sym("X_0", 4)
         tgt, nfz, occ, partners = self.split_params(p)
+        wt = self.weight_symbols(p[p.shape[0] - self.n_weights():])
         lay = Layout(nodes=N * m + 1, condensed=True)
         U = casadi.SX.sym("U", N)
         lay.bank = [int(i) for i in lay.add_w(N)]
@@ -238,8 +240,7 @@ class NMPC(MPCProblem):
                     sj = casadi.SX.sym(f"S_{j}", Kn)
                     w.append(sj)
                     lay.slack.append(lay.add_w(Kn))
-                    cost = cost + self.opts.nfz_slack * (casadi.sum1(sj)
-                                                         + 0.5 * casadi.sumsqr(sj))
+                    cost = cost + wt["w_s"] * (casadi.sum1(sj) + 0.5 * casadi.sumsqr(sj))
                 else:
                     lay.slack.append(np.zeros(0, int))
                 if Kn:
@@ -253,8 +254,8 @@ class NMPC(MPCProblem):
                 if j % m == 0:  # J_i^d at node k + 1 = j / m, eq. (5.7), (5.11)
                     k = j // m - 1
                     pxy = [(q[0, k], q[1, k], on) for q, on in partners]
-                    cost = cost + self.weights[k] * self.stage_cost(
-                        xj[0], xj[1], xj[2], tgt[0, k], tgt[1, k], occ, pxy)
+                    cost = cost + wt[f"depth:{k}"] * self.stage_cost(
+                        xj[0], xj[1], xj[2], tgt[0, k], tgt[1, k], occ, pxy, wt)
             if j == N * m:
                 break
             bank = xj[3]  # held bank inside an interval
