@@ -104,7 +104,10 @@ def _cells_41() -> dict[tuple[str, str], Cell]:
     return cells
 
 
-QUICK_41 = 120.0  # s: Table 4.1 and its D_max table (shared 150 m column) in --quick
+QUICK_DMAX_S = 120.0  # s: the D_max table in --quick (Table 4.1 keeps its 600 s: see below)
+# --quick: the thesis's rows (and the FOV band) at the full 600 s — deterministic runs, so
+# the quick run's one seed is the full run's answer — without the costlier rows of ours
+QUICK_ROWS_41 = THESIS_ROWS + tuple(row for row, _ in FOV_BAND)
 
 
 def _caption(what: str, how: str) -> str:
@@ -117,7 +120,7 @@ def figures_41(out: Any, quick: bool) -> list[tuple[Path, str]]:
     from mpctrack.reproduce.runner import figure_run
 
     out = Path(out)
-    duration = QUICK_41 if quick else None
+    duration = None  # the table's runs are the formulations' own 600 s, quick or not
     got = [figure_run(out, f, "spiral", duration) for _, f in SPEEDS]
     runs = [r for r, _ in got]
     paths = [(spiral_speeds_figure(runs, [c for c, _ in SPEEDS],
@@ -197,7 +200,7 @@ register_table(TableSpec(
     checks=(best_at(SPIRAL, SPEEDS[0][0]), best_at(SPIRAL, SPEEDS[1][0]),
             best_at(TWO_ARCS, SPEEDS[2][0]),
             *(worst_at(AIM, col) for col, _ in SPEEDS)),
-    seeds=3, quick_seeds=1, quick_duration=QUICK_41,
+    seeds=3, quick_seeds=1, quick_rows=QUICK_ROWS_41,
     figures=figures_41,
     notes=("Camera: front 180° (α_max + ‖FOV‖/2 = π/2), D_max = 150 m; UAV 10 m/s, 80 m, "
            "φmax = 30°; 600 s from 120 m off the target (formulations `ch4-static`, "
@@ -393,7 +396,7 @@ register_table(TableSpec(
     rows=tuple(f"{row} · {col}" for row, _, _ in METHODS for col, _ in SPEEDS),
     columns=tuple(f"{d} m" for d in DMAX),
     cells=_dmax_cells(),
-    deterministic=True, seeds=1, quick_seeds=1, quick_duration=QUICK_41, ours=True,
+    deterministic=True, seeds=1, quick_seeds=1, quick_duration=QUICK_DMAX_S, ours=True,
     quick_rows=tuple(f"{row} · {col}" for row, _, _ in METHODS[:6] for col, _ in SPEEDS),
     quick_columns=QUICK_DMAX,
     result_figures=figure_dmax,

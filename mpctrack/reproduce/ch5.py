@@ -189,9 +189,18 @@ for _row, _v in ((OFF_PRED, "pred"), (OFF_NONE, "none")):
                                       _thesis_pair(THESIS["simple"][_row], _c))
 
 def _solvers(world: str, *extra: tuple[str, str, str]) -> Any:
-    """The "solvers on identical instances" section (reproduce/solvers.py) of a table."""
+    """The "solvers on identical instances" section (reproduce/solvers.py) of a table;
+    not in a quick run, whose 300 CPU-s budget it would exceed on its own."""
     rows = tuple((r, WORLDS[world], ROAD_VARIANT[r]) for r in ROAD_ROWS) + extra
-    return derive_with(rows, RUNS["quick_duration"])
+    full = derive_with(rows, None)
+
+    def derive(samples: Samples) -> str:
+        if getattr(samples, "quick", False):
+            return ("### Solvers on identical instances\n\nNot in the quick run (its solves "
+                    "alone exceed the quick run's CPU budget): the full `mpctrack reproduce "
+                    "table-5.x` has it, and `mpctrack compare` draws it for any instance set.")
+        return full(samples)
+    return derive
 
 
 register_table(TableSpec(

@@ -69,6 +69,9 @@ def findings(spec: TableSpec, samples: Samples, quick: bool = False
     from mpctrack.reproduce.stats import WORDS, Verdict
 
     run = "quick run: " if quick else ""
+    # deterministic runs answer for their own duration only: shorter quick runs decide nothing
+    short = quick and spec.deterministic and spec.quick_duration is not None and \
+        spec.quick_duration != spec.duration
     out = []
     for check in spec.checks:
         try:
@@ -80,7 +83,13 @@ def findings(spec: TableSpec, samples: Samples, quick: bool = False
         except (KeyError, ValueError, TypeError) as err:
             out.append((NOT_RUN, f"- · could not be decided (check could not run: {err})"))
             continue
-        if isinstance(verdict, Verdict) and not verdict.decided:
+        if isinstance(verdict, Verdict) and short:
+            full = "each formulation's own duration" if spec.duration is None else \
+                f"{spec.duration:g} s"
+            out.append((UNDECIDED, f"- – {run}too short to decide ({spec.quick_duration:g} s "
+                                   f"runs; the full run's {full} is the answer), no verdict: "
+                                   f"{statement} (Δ {_delta(verdict)})"))
+        elif isinstance(verdict, Verdict) and not verdict.decided:
             out.append((UNDECIDED, f"- – {run}too small to decide (n = {verdict.n}), no "
                                    f"verdict: {statement} (Δ {_delta(verdict)})"))
         elif isinstance(verdict, Verdict):

@@ -131,6 +131,7 @@ class Samples(Mapping[tuple[str, str], Mapping[str, float]]):
     def __init__(self, spec: TableSpec, records: Sequence[dict[str, Any]],
                  quick: bool = False) -> None:
         self.deterministic = spec.deterministic
+        self.quick = quick  # a --quick run (its rows, columns, seeds and durations)
         self._by_seed: dict[tuple[str, str], dict[int, Mapping[str, Any]]] = {}
         self._statuses: dict[tuple[str, str], dict[str, int]] = {}
         self.left_out = set(spec.cells) - set(spec.cells_of(quick))  # by a quick run
