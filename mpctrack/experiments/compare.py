@@ -219,7 +219,7 @@ def check_solvable(sets: Sequence[InstanceSet], labels: Sequence[str]) -> None:
 def _check_peer(name: str, over: dict[str, Any], iset: InstanceSet) -> None:
     from mpctrack.experiments.peers import ROCKIT_OPTIONS
 
-    if iset.cost.alpha != 1.0:
+    if name in ("do-mpc", "rockit") and iset.cost.alpha != 1.0:  # peers.py: not posed
         raise FormulationError(ARGS, "--planners", f"{name}: only α = 1 is posed")
     unknown = sorted(set(over) - set(ROCKIT_OPTIONS)) if name == "rockit" else []
     if unknown:
