@@ -166,7 +166,7 @@ def _compare_games(args: argparse.Namespace) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from mpctrack.experiments.compare import CompareOptions, compare
-    from mpctrack.experiments.compare_report import summary
+    from mpctrack.experiments.compare_report import fastest_lines, summary
     from mpctrack.experiments.game_instances import is_game_set
 
     games = [is_game_set(p) for p in args.instances]
@@ -186,6 +186,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         cols = ["set", "solver", "gap_mean", "within_1pct", "failures", "errors",
                 "time_med_ms", "within_per_ms"]
         print(summary(df)[cols].to_string(index=False))
+        print("\n".join(["", *fastest_lines(df, args.share)]))
     print(f"report: {Path(args.out) / 'report.md'}", file=sys.stderr)
     n_failed = int(df.attrs.get("n_failed", 0))
     if n_failed:

@@ -168,3 +168,14 @@ def test_time_grid_reaches_the_largest_ratio() -> None:
     within = df[(df["gap"] <= 0.01) & ~df["failure"]]
     piv = within.pivot_table(index="instance", columns="planner", values="time_ms")
     assert tau[0] == 1.0 and tau[-1] >= float((piv.max(axis=1) / piv.min(axis=1)).max())
+
+
+def test_fastest_lines_are_the_reports() -> None:
+    from mpctrack.experiments.compare_report import fastest_lines
+
+    df = _frame()
+    lines = fastest_lines(df, 0.95)
+    text = render(df, __import__("pathlib").Path("."), figures=False, share=0.95)
+    assert lines[0] == "cost thesis (sets pooled):"
+    assert all(ln in text for ln in lines[1:])
+    assert any(ln.startswith("- **gap ≤ 1e-6**") and "**E**" in ln for ln in lines)

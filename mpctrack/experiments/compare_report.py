@@ -359,6 +359,15 @@ def _fastest(sub: Any, share: float) -> list[str]:
     return out
 
 
+def fastest_lines(df: Any, share: float = 0.95) -> list[str]:
+    """The report's "fastest at a stated accuracy" lines, per cost variant (for the CLI)."""
+    out = []
+    labelled = _with_labels(df)
+    for cv, sub in labelled.groupby("cost_variant", sort=False):
+        out += [f"cost {cv} (sets pooled):", *_fastest(sub, share)]
+    return out
+
+
 def _pairs(sub: Any) -> list[list[str]]:
     g_piv, t_piv = pivot(sub, "gap"), pivot(sub, "time_ms")
     labels = sorted(g_piv.columns)
@@ -462,5 +471,5 @@ def _np(v: Any) -> Any:
     raise TypeError(type(v).__name__)
 
 
-__all__ = ["count_failed", "gap_bound", "gaps", "is_error", "profile_figure", "profiles",
-           "render", "summary", "time_grid", "write"]
+__all__ = ["count_failed", "fastest_lines", "gap_bound", "gaps", "is_error", "profile_figure",
+           "profiles", "render", "summary", "time_grid", "write"]
