@@ -140,7 +140,11 @@ TARGETS: dict[str, tuple[str, ...]] = {
                                            "solve_zero_sum", "_linprog_zero_sum"),
     # the result tables: report cells and the findings' statistics
     "mpctrack/experiments/report.py": ("mean_ci", "fmt", "summarize"),
-    "mpctrack/reproduce/spec.py": ("_cell_records", "_total", "_min"),
+    "mpctrack/reproduce/spec.py": ("_total", "_min", "_fmt_clipped", "findings", "_delta",
+                                   "overall"),
+    "mpctrack/reproduce/table.py": ("_cell_records", "Samples.__init__", "Samples.__getitem__",
+                                    "Samples._runs", "Samples.statuses", "Samples.seeds",
+                                    "Samples.values", "Samples.paired", "paired_check"),
     "mpctrack/reproduce/stats.py": ("paired_verdict",),
     # the chapters' findings: what each table claims and how it decides it (issue 27)
     "mpctrack/reproduce/ch4.py": ("_ranked", "_listing", "best_at", "worst_at", "decreasing",
@@ -191,8 +195,9 @@ AREAS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                  ("tests/test_games_solvers.py", "tests/test_mutation_kills.py",
                   "tests/test_zero_sum_tolerance.py")),
     "report": (("mpctrack/experiments/report.py", "mpctrack/reproduce/spec.py",
-                "mpctrack/reproduce/stats.py"),
-               ("tests/test_stats.py", "tests/test_findings.py", "tests/test_report_layer.py")),
+                "mpctrack/reproduce/table.py", "mpctrack/reproduce/stats.py"),
+               ("tests/test_stats.py", "tests/test_findings.py", "tests/test_report_layer.py",
+                "tests/test_mutation_spec.py")),
     # each finding fed constructed runs where it must hold, be reversed, or sit just
     # above / below the 5 % threshold (tests/verdict_samples.py)
     "findings": (("mpctrack/reproduce/ch4.py", "mpctrack/reproduce/ch5.py",
