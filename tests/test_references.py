@@ -85,7 +85,7 @@ def test_box_bound_below_every_plan_in_the_box(sets: dict[str, Path]) -> None:
             a, b = rng.uniform(lo0, hi0), rng.uniform(lo0, hi0)
             lo = np.minimum(a, b)
             hi = lo + rng.uniform(0, 1) ** 4 * (np.maximum(a, b) - lo)
-            lb, _ = bp.bound(lo[None], hi[None])
+            lb, _, _ = bp.bound(lo[None], hi[None])
             om = rng.uniform(lo, hi, (40, len(lo)))
             om[0], om[1] = lo, hi  # corners too
             j = min(ev.cost_of_banks(i, bp.banks_of(o))[0] for o in om)

@@ -55,12 +55,12 @@ J_p ≥ Σ_t w_t[φ_t(d1) + s_t(d_t(c) − d1)] − Σ_j |Σ_t w_t s_t ∂_j d_t
 over the whole box; near a (KKT) optimum the middle sum vanishes and the loss is O(r²).
 The box's bound is the larger of the two.
 
-Search. Boxes are split in two at the turn rate j of largest (half-width × Lipschitz
-sensitivity Σ_{k>j} w_k(k − j − ½)); the box of least LB is refined first; a box whose LB is
-not below the incumbent U (the least J_p known) cannot hold a better plan. The optimum is
-therefore ≥ min(U, least LB of the open boxes), the reported ``lower_bound``, whatever the
-budget. It stops when that is within ``bound_tol``·max(U, shift) of U, or after
-``bound_boxes`` box evaluations.
+Search. Boxes are split in two at the turn rate j that holds most of the Lipschitz radius
+of the stages whose cost at the box centre is farthest above their bound; the box of least
+LB is refined first; a box whose LB is not below the incumbent U (the least J_p known)
+cannot hold a better plan. The optimum is therefore ≥ min(U, least LB of the open boxes),
+the reported ``lower_bound``, whatever the budget. It stops when that is within
+``bound_tol``·max(U, shift) of U, or after ``bound_boxes`` box evaluations.
 
 """
 
@@ -144,14 +144,15 @@ class BoundProblem:
             out[:, k, 0], out[:, k, 1], out[:, k, 2] = x, y, psi
         return out
 
-    def bound(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """LB of J_p over each box [lo, hi] (B, N) of turn rates, and J_p at its centre
-        (the arcs of the centre's turn rates; a screen for the incumbent, re-costed exactly
-        by :func:`lower_bound` before use)."""
+    def bound(self, lo: np.ndarray, hi: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """LB of J_p over each box [lo, hi] (B, N) of turn rates, J_p at its centre (the
+        arcs of the centre's turn rates; a screen for the incumbent, re-costed exactly by
+        :func:`lower_bound` before use) and the turn rate to split it at."""
         v, dt, n = self.v, self.dt, self.n
         oc, r = 0.5 * (lo + hi), 0.5 * (hi - lo)
         states = self._centres(oc)
-        j_c = self.stage(states, np.arange(n)) @ self.w
+        stage_c = self.stage(states, np.arange(n))  # (B, K)
         cen = states[..., :2]  # (B, K, 2)
         a = self.anchors[None]  # (1, K, M, 2)
         # --- Lipschitz disc around the centre path
@@ -191,7 +192,13 @@ class BoundProblem:
         terms = self._term_lb(dmin, dmax)  # (B, K, M)
         lb = terms.sum(-1) @ self.w
         lin = self._linear_lb(oc, r, rad, diff, dc, dmin, dmax, terms)
-        return np.maximum(lb, lin), j_c
+        # where to split: the turn rate holding most of the radius of the stages whose
+        # centre cost is farthest above their bound (ties: the Lipschitz sensitivity)
+        gap = self.w * np.maximum(stage_c - terms.sum(-1), 0.0)  # (B, K)
+        part = self.lip[None] * r[:, None, :]  # (B, K, J)
+        share = part / np.maximum(part.sum(-1, keepdims=True), 1e-300)
+        score = np.einsum("bk,bkj->bj", gap, share) + 1e-9 * r * self.sens
+        return np.maximum(lb, lin), stage_c @ self.w, np.argmax(score, 1)
 
     def _linear_lb(self, oc: np.ndarray, r: np.ndarray, rad: np.ndarray, diff: np.ndarray,
                    dc: np.ndarray, dmin: np.ndarray, dmax: np.ndarray, terms: np.ndarray
@@ -239,34 +246,32 @@ class BoundProblem:
         s_lo = np.where(free, self._slope(d1 - 1e-6), self._slope(d0))
         s_hi = np.where(free, self._slope(d1 + 1e-6), s_lo)
         const[..., 0] = self._piece(d1)
-        slope[..., 0] = np.where(free, np.clip(self._slope(d0), s_lo, s_hi), s_lo)
+        slope[..., 0] = np.clip(self._slope(d0), s_lo, s_hi)
         bad = ~np.isfinite(rem)  # no Taylor bound (anchor within reach): interval term only
         const = np.where(bad, terms, const)
         slope = np.where(bad, 0.0, slope)
-        free = free & ~bad[..., 0]
         rem = np.where(bad, 0.0, rem)
         w = self.w[None, :, None]
-        off = d0 - d1  # the target's const uses d1: s·(d0 − d1) is added per s
-        # fixed parts (obstacle terms and non-free target terms)
+        off = d0 - d1  # the target's line is φ(d1) + s·(d − d1), d = d0 + ∇d·Δ ± e
+        # obstacle terms: their tangent at d0 where it alone bounds better than the interval
+        alone = const - np.abs(slope) * (np.einsum("bkmj,bj->bkm", np.abs(grad), r) + rem)
+        tangent = alone > terms
+        tangent[..., 0] = True  # (the target terms are chosen below)
+        const = np.where(tangent, const, terms)
+        slope = np.where(tangent, slope, 0.0)
         fix = np.ones_like(terms, bool)
-        fix[..., 0] = ~free
+        fix[..., 0] = False
         cfix = np.sum(np.where(fix, w * const, 0.0), (1, 2))
         gfix = np.einsum("bkm,bkmj->bj", np.where(fix, w * slope, 0.0), grad)
         pfix = np.sum(np.where(fix, w * np.abs(slope) * rem, 0.0), (1, 2))
         wk = self.w[None]
         g0, e0k = grad[..., 0, :], rem[..., 0]  # (B, K, J), (B, K)
-        sf = np.where(free, slope[..., 0], 0.0)
-        base = np.sum(np.where(free, wk * const[..., 0], 0.0), 1)
-
-        def value(s: np.ndarray) -> np.ndarray:
-            g = gfix + np.einsum("bk,bkj->bj", wk * s, g0)
-            return (cfix + base + np.sum(wk * s * off, 1) - np.sum(np.abs(g) * r, 1) - pfix
-                    - np.sum(wk * np.abs(s) * e0k, 1))
-
-        for _ in range(2):  # coordinate ascent over the free slopes (any choice is valid)
+        c_int, c_lin = wk * terms[..., 0], wk * const[..., 0]
+        # each stage's target term: a line (slope in [s_lo, s_hi]) or its interval bound
+        lin = ~bad[..., 0]
+        sf = np.where(lin, slope[..., 0], 0.0)
+        for _ in range(3):  # coordinate ascent (every choice gives a valid bound)
             for k in range(self.n):
-                if not free[:, k].any():
-                    continue
                 g_rest = gfix + np.einsum("bk,bkj->bj", wk * sf, g0) - (
                     self.w[k] * sf[:, k, None] * g0[:, k])
                 den = self.w[k] * g0[:, k]  # (B, J)
@@ -275,13 +280,18 @@ class BoundProblem:
                 cand = np.concatenate([s_lo[:, k, None], s_hi[:, k, None], np.zeros((nb, 1)),
                                        roots], 1)
                 cand = np.clip(cand, s_lo[:, k, None], s_hi[:, k, None])
-                val = (self.w[k] * cand * off[:, k, None]
+                val = (c_lin[:, k, None] + self.w[k] * cand * off[:, k, None]
                        - np.sum(np.abs(g_rest[:, None, :] + cand[..., None] * den[:, None, :])
                                 * r[:, None, :], 2)
                        - self.w[k] * np.abs(cand) * e0k[:, k, None])
-                pick = cand[np.arange(nb), np.argmax(val, 1)]
-                sf[:, k] = np.where(free[:, k], pick, sf[:, k])
-        return value(sf)
+                best = np.argmax(val, 1)
+                use = ~bad[:, k, 0] & (val[np.arange(nb), best]
+                                       > c_int[:, k] - np.sum(np.abs(g_rest) * r, 1))
+                sf[:, k] = np.where(use, cand[np.arange(nb), best], 0.0)
+                lin[:, k] = use
+        g = gfix + np.einsum("bk,bkj->bj", wk * sf, g0)
+        val_k = np.where(lin, c_lin + wk * sf * off - wk * np.abs(sf) * e0k, c_int)
+        return cfix - pfix + np.sum(val_k, 1) - np.sum(np.abs(g) * r, 1)
 
     def _piece(self, d: np.ndarray) -> np.ndarray:
         """The target term's convex minorant in the exact distance: w_e·max(d − R_max + ε,
@@ -357,10 +367,10 @@ def lower_bound(bp: BoundProblem, ub: float, shift: float = 1.0, tol: float = BO
                 max_boxes: int = BOUND_BOXES, batch: int = 128) -> Bounded:
     """Branch-and-bound lower bound of J_p over continuous bank sequences (module doc)."""
     lo0, hi0 = bp.root
-    lbs, jc = bp.bound(lo0[None], hi0[None])
+    lbs, jc, split = bp.bound(lo0[None], hi0[None])
     best_banks = None
     boxes = 1
-    store_lo, store_hi = [lo0], [hi0]
+    store_lo, store_hi, store_j = [lo0], [hi0], [int(split[0])]
     heap = [(float(lbs[0]), 0)]
 
     def incumbent(lo: np.ndarray, hi: np.ndarray, jc: np.ndarray) -> None:
@@ -380,20 +390,21 @@ def lower_bound(bp: BoundProblem, ub: float, shift: float = 1.0, tol: float = BO
             take.append(heapq.heappop(heap)[1])
         lo = np.array([store_lo[k] for k in take])
         hi = np.array([store_hi[k] for k in take])
-        j = np.argmax((hi - lo) * bp.sens[None], axis=1)
+        j = np.array([store_j[k] for k in take])
         mid = 0.5 * (lo[np.arange(len(take)), j] + hi[np.arange(len(take)), j])
         lo_a, hi_a = lo.copy(), hi.copy()
         hi_a[np.arange(len(take)), j] = mid
         lo_b, hi_b = lo.copy(), hi.copy()
         lo_b[np.arange(len(take)), j] = mid
         clo, chi = np.concatenate([lo_a, lo_b]), np.concatenate([hi_a, hi_b])
-        lbs, jc = bp.bound(clo, chi)
+        lbs, jc, split = bp.bound(clo, chi)
         boxes += len(clo)
         incumbent(clo, chi, jc)
         for k in range(len(clo)):
             if lbs[k] < ub:
                 store_lo.append(clo[k])
                 store_hi.append(chi[k])
+                store_j.append(int(split[k]))
                 heapq.heappush(heap, (float(lbs[k]), len(store_lo) - 1))
     lb = min(ub, heap[0][0]) if heap else ub
     status = "tol" if ub - lb <= tol * max(abs(ub), shift) else "budget"
