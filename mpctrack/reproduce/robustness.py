@@ -93,6 +93,8 @@ def _no_incursion(means: Means) -> tuple[str, bool]:
 
 FT_QUICK = 100.0  # s, --quick
 FT_QUICK_COLS = (FT_COLS[0], FT_COLS[-1])  # calm and 7 m/s
+# --quick leaves out the MPC rows: 18 of its 60 runs cost two thirds of its CPU
+FT_QUICK_ROWS = tuple(r for r, v in FT_ROWS if not v.startswith(("nmpc", "ltv")))
 
 
 def figures_flight_test(out: Any, quick: bool) -> list[tuple[Path, str]]:
@@ -155,6 +157,7 @@ register_table(TableSpec(
             _no_incursion, knowing_helps(FT_ROWS[-1][0], CH4[6][0], FT_COLS[-1]),
             knowing_helps(FT_ROWS[-2][0], CH4[0][0], FT_COLS[-1])),
     seeds=5, quick_seeds=3, quick_duration=FT_QUICK, quick_columns=FT_QUICK_COLS,
+    quick_rows=FT_QUICK_ROWS,
     figures=figures_flight_test,
     notes=("Table 4.1's static case (`ch4-static`: every planner parameter inherited) in a "
            "mean wind towards +x with Dryden turbulence (MIL-HDBK-1797 low-altitude model at "
