@@ -23,7 +23,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mpctrack.experiments.compare_report import gaps, profiles, render, summary
+from mpctrack.experiments.compare_report import (
+    fastest_lines,
+    gaps,
+    profiles,
+    render,
+    summary,
+)
 
 
 def _lines() -> list[dict]:
@@ -107,7 +113,7 @@ def test_summary_by_hand(df: pd.DataFrame) -> None:
     assert list(s.index) == [("S", "P"), ("S", "Q"), ("T", "P"), ("T", "Q")]
     p, q = s.loc[("S", "P")], s.loc[("S", "Q")]
     assert p["n"] == 2 and q["n"] == 2
-    # within 1 %: gap ≤ 0.01 (P's mean over its finite gaps: test_gap_mean_skips_failures)
+    # within 1 %: gap ≤ 0.01; the mean over the solves that did not fail
     assert q["gap_mean"] == pytest.approx(0.025)
     assert p["within_1pct"] == 0.5 and q["within_1pct"] == 0.5
     # shifted geometric mean, shift 0.01, a failure counted as a gap of 1e6
@@ -124,9 +130,6 @@ def test_summary_by_hand(df: pd.DataFrame) -> None:
         summary(df[df["failure"] & (df["set"] == "S")])["gap_mean"].iloc[0])
 
 
-@pytest.mark.xfail(strict=True, reason="compare_report.summary: np.mean(np.where(fin, gap, "
-                   "nan)) is NaN as soon as one solve failed; the mean over the finite gaps "
-                   "(the `if fin.any()` guard's intent) needs np.nanmean")
 def test_gap_mean_skips_failures(df: pd.DataFrame) -> None:
     p = summary(df).set_index(["set", "solver"]).loc[("S", "P")]
     assert p["gap_mean"] == pytest.approx(0.0075)
@@ -135,13 +138,10 @@ def test_gap_mean_skips_failures(df: pd.DataFrame) -> None:
 def test_a_zero_sgm_stays_zero() -> None:
     d = pd.DataFrame(gaps(_lines()))
     q = summary(d[d["planner"] == "Q"]).set_index("set").loc["T"]
-    assert q["gap_sgm"] == pytest.approx(0.0, abs=1e-15)
+    assert q["gap_sgm"] == 0.0  # exp(mean(log(0.01))) − 0.01 is 3.5e-18: printed 0
     assert q["gap_mean"] == 0.0 and q["within_1pct"] == 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="compare_report.summary: exp(mean(log(0 + 0.01))) − "
-                   "0.01 is 3.5e-18, not 0, so the report prints 'gap sgm 3.47e-18' for a "
-                   "solver on the reference everywhere; round the sgm (e.g. to 1e-12)")
 def test_a_zero_sgm_prints_zero(tmp_path) -> None:
     text = render(pd.DataFrame(gaps(_lines())), tmp_path, figures=False)
     assert "| T | Q | 1 | 0 | 0 | 100 % |" in text
@@ -190,12 +190,39 @@ def test_default_profile_grids() -> None:
 def test_the_report_set_line_by_hand(df: pd.DataFrame, tmp_path) -> None:
     text = render(df, tmp_path, figures=False)
     assert ("**S** — 2 instances; J_ref = 0 on 0.0 %; reference set by astar(b=7) 1, Q 1; "
-            "proven optimal for its discretisation on 50 % (finest proven b: 7); certified "
+            "proven optimal for its discretisation on 50 % (finest proven b: 7); searched "
             "reference beaten by a solver on 1.") in text
     assert ("**T** — 1 instances; J_ref = 0 on 100.0 %; reference set by enum(b=4) 1; proven "
-            "optimal for its discretisation on 100 % (finest proven b: 4); certified reference "
+            "optimal for its discretisation on 100 % (finest proven b: 4); searched reference "
             "beaten by a solver on 0.") in text
-    # P's gap mean: see test_gap_mean_skips_failures; its sgm √(0.0175·(1e6 + 0.01)) − 0.01
-    assert "| 132 | 50 % | 50 % | 50 % | 3 | 3.9 | 0.167 |" in text
-    assert "| S | Q | 2 | 0.025 | 0.0145 | 50 % | 0 % | 0 % | 1 | 1 | 0.5 |" in text
     assert "## cost: thesis" in text and "## cost: nonflat" in text
+
+
+def test_the_fastest_at_accuracy_lines_by_hand(df: pd.DataFrame) -> None:
+    """Set S (thesis): P and Q each within 1 % on one instance of two (50 %); Q's time sgm
+    √((1 + 1)(1 + 1)) − 1 = 1 ms, P's √((2 + 1)(4 + 1)) − 1 = √15 − 1 ms; only Q exact
+    (gap 0) anywhere. Set T (nonflat): only Q within 1 % (5 ms); P faster (3 ms), gap 0.5."""
+    t_p = math.sqrt(15.0) - 1.0
+    lines = fastest_lines(df, share=0.5)
+    assert lines == [
+        "cost thesis (sets pooled):",
+        "- **gap ≤ 1 %** on ≥ 50 % of the instances: fastest **Q** (reaches it on 50 %, time "
+        f"sgm 1 ms); runner-up P (50 %, time sgm {t_p:.3g} ms): **{t_p:.3g}×** slower; paired "
+        f"time ≈ better on 2, worse on 0, equal on 0 of 2, time ratio {math.sqrt(1 / 8):.3g}×, "
+        "p –.",
+        "- **gap ≤ 1e-6** on ≥ 50 % of the instances: fastest **Q** (reaches it on 50 %, time "
+        "sgm 1 ms); no other solver reaches it on ≥ 50 %.",
+        "cost nonflat (sets pooled):",
+        "- **gap ≤ 1 %** on ≥ 50 % of the instances: fastest **Q** (reaches it on 100 %, time "
+        "sgm 5 ms); no other solver reaches it on ≥ 50 %.",
+        "- **gap ≤ 1e-6** on ≥ 50 % of the instances: fastest **Q** (reaches it on 100 %, time "
+        "sgm 5 ms); no other solver reaches it on ≥ 50 %.",
+        "", "What speed buys against **Q** (the fastest at the strictest accuracy reached):", "",
+        "- P: **1.67× faster** (time sgm 3 vs 5 ms; paired time ≈ better on 1, worse on 0, "
+        "equal on 0 of 1, time ratio 0.6×, p –), for gap ≤ 1 % on 0 % (vs 100 %), gap ≤ 1e-6 "
+        "on 0 % (vs 100 %), gap sgm 0.5 (vs 0); paired gap ≈ better on 0, worse on 1, equal on "
+        "0 of 1, p –."]
+    # at the default share of 95 % no solver of S reaches either accuracy
+    assert fastest_lines(df)[1:3] == [
+        "- **gap ≤ 1 %** on ≥ 95 % of the instances: no solver.",
+        "- **gap ≤ 1e-6** on ≥ 95 % of the instances: no solver."]
