@@ -49,6 +49,12 @@ from typing import TYPE_CHECKING, Any
 import casadi
 import numpy as np
 
+from mpctrack.costs.residuals import (
+    Residual,
+    overlap_residual,
+    shadow_residuals,
+    uav_stage_residuals,
+)
 from mpctrack.costs.thesis import (
     Scene,
     cost_weights,
@@ -217,6 +223,22 @@ class MPCProblem:
         for px, py, on in partner_xy:  # no-overlap, thesis 5.6.1
             j = j + w["w_ov"] * on * overlap_cost(x, y, px, py, tx, ty, CASADI)
         return j
+
+    def stage_residuals(self, x: Any, y: Any, psi: Any, tx: Any, ty: Any, occ: Any,
+                        partner_xy: Sequence[tuple[Any, Any, Any]], w: dict[str, Any]
+                        ) -> list[Residual]:
+        """The terms of :meth:`stage_cost` as residuals with convex outer functions
+        (:mod:`mpctrack.costs.residuals`), for the Gauss-Newton Hessian."""
+        o = self.cost_opt
+        res = uav_stage_residuals(x, y, psi, tx, ty, self.nfz_only, o, self.pan, w,
+                                  self.opts.fov_smooth_m)
+        origin = np.zeros((1, 2))
+        for s in range(occ.shape[1]):
+            ox, oy = occ[0, s], occ[1, s]
+            res += shadow_residuals(x - ox, y - oy, tx - ox, ty - oy, origin, o, w["w_sh"])
+        for px, py, on in partner_xy:
+            res.append(overlap_residual(x, y, px, py, tx, ty, w["w_ov"] * on))
+        return res
 
     def substep_positions(self, xk: Any, u: Any) -> list[tuple[Any, Any]]:
         """Positions at the constraint points j·δT/m, j = 1 … m, of interval k."""

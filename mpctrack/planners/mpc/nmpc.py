@@ -39,6 +39,7 @@ per structure). Each decision's info carries the solve's function-evaluation and
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
@@ -46,6 +47,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import casadi
 import numpy as np
 
+from mpctrack.costs.residuals import Residual, gauss_newton_hessian
 from mpctrack.dynamics.xp import CASADI
 from mpctrack.planners.mpc.buffered import Buffered
 from mpctrack.planners.mpc.checks import Answer
@@ -82,7 +84,12 @@ class NMPCOptions(MPCOptions):
         "RTI step is one small dense QP; fatrop needs multiple-shooting",
         default="multiple-shooting")
     convexify: Literal["eigen-reflect", "eigen-clip", "regularize"] = option(
-        "sqpmethod/rti Hessian convexification", default="eigen-reflect")
+        "sqpmethod/rti Hessian convexification (exact Hessian only)", default="eigen-reflect")
+    hessian: Literal["exact", "gauss-newton"] = option(
+        "sqpmethod/rti Hessian: exact (of the Lagrangian, convexified) or gauss-newton "
+        "(generalised Gauss-Newton of the cost's residuals, mpctrack.costs.residuals: "
+        "positive semidefinite, no convexification, no constraint curvature)",
+        default="exact")
     eig_iter: int = option(
         "iterations of sqpmethod's eigen decomposition for eigen-reflect/eigen-clip; 0: "
         "CasADi's 50 with multiple shooting (small stage blocks), 20000 condensed (the dense "
@@ -140,6 +147,7 @@ class NMPC(MPCProblem):
         super().__init__(ctx, opts)
         t0 = time.perf_counter()
         nlp, self.lay = self._build_nlp()
+        self._nlp = nlp
         plugin, sopts = self._plugin(opts)[0], self._solver_opts(opts)
         lib = compiled_nlpsol("nmpc", plugin, nlp, sopts) if opts.compile else None
         # called through its FunctionBuffer: numpy in and out, no DM objects per decision
@@ -176,6 +184,7 @@ class NMPC(MPCProblem):
         xs = [casadi.SX.sym(f"X_{j}", 4) for j in range(N * m + 1)]
         w, g = [], []
         cost = 0
+        res: list[Residual] = []
         for j in range(N * m + 1):
             xj = xs[j]
             w.append(xj)
@@ -212,7 +221,11 @@ class NMPC(MPCProblem):
                 pxy = [(q[0, k], q[1, k], on) for q, on in partners]
                 cost = cost + wt[f"depth:{k}"] * self.stage_cost(
                     xj[0], xj[1], xj[2], tgt[0, k], tgt[1, k], occ, pxy, wt)
+                if self.opts.hessian == "gauss-newton":
+                    res += self._scaled(wt[f"depth:{k}"], self.stage_residuals(
+                        xj[0], xj[1], xj[2], tgt[0, k], tgt[1, k], occ, pxy, wt))
         nlp = {"x": casadi.vertcat(*w), "p": p, "f": cost, "g": casadi.vertcat(*g)}
+        self._gn_residuals = res
         return nlp, lay
 
     def _build_condensed(self) -> tuple[dict[str, Any], Layout]:
@@ -230,6 +243,7 @@ class NMPC(MPCProblem):
         U = casadi.SX.sym("U", N)
         lay.bank = [int(i) for i in lay.add_w(N)]
         w, g, cost = [U], [], 0
+        res: list[Residual] = []
         xj = x0
         lay.slack.append(np.zeros(0, int))
         lay.g_nfz.append(np.zeros(0, int))
@@ -256,6 +270,9 @@ class NMPC(MPCProblem):
                     pxy = [(q[0, k], q[1, k], on) for q, on in partners]
                     cost = cost + wt[f"depth:{k}"] * self.stage_cost(
                         xj[0], xj[1], xj[2], tgt[0, k], tgt[1, k], occ, pxy, wt)
+                    if self.opts.hessian == "gauss-newton":
+                        res += self._scaled(wt[f"depth:{k}"], self.stage_residuals(
+                            xj[0], xj[1], xj[2], tgt[0, k], tgt[1, k], occ, pxy, wt))
             if j == N * m:
                 break
             bank = xj[3]  # held bank inside an interval
@@ -267,7 +284,29 @@ class NMPC(MPCProblem):
             xj = casadi.vertcat(*self.model.step(xj[0], xj[1], xj[2], xj[3], bank, h, CASADI))
         nlp = {"x": casadi.vertcat(*w), "p": casadi.vertcat(p, x0), "f": cost,
                "g": casadi.vertcat(*g)}
+        self._gn_residuals = res
         return nlp, lay
+
+    @staticmethod
+    def _scaled(weight: Any, residuals: list[Residual]) -> list[Residual]:
+        """The residuals with their weights multiplied by the depth weight."""
+        return [dataclasses.replace(r, weight=weight * r.weight) for r in residuals]
+
+    def _gn_hessian(self, nlp: dict[str, Any]) -> casadi.Function:
+        """sqpmethod's ``hess_lag`` (x, p, lam_f, lam_g) → H (symmetric): σ·(Σ w J_rᵀ φ'' J_r + the
+        slacks' w_s·I, exact), the Gauss-Newton Hessian of the objective (eq. 5.7, 5.11)."""
+        x, p = nlp["x"], nlp["p"]
+        lam_f = casadi.SX.sym("lam_f")
+        lam_g = casadi.SX.sym("lam_g", nlp["g"].shape[0])
+        h = gauss_newton_hessian(self._gn_residuals, x)
+        if self.slack:
+            wt = self.weight_symbols(p[p.shape[0] - self.n_weights() - (4 if self.lay.condensed
+                                                                       else 0):])
+            diag = np.zeros(self.lay.nw)
+            diag[np.concatenate(self.lay.slack)] = 1.0
+            h = h + wt["w_s"] * casadi.diag(casadi.DM(diag))
+        return casadi.Function("nlp_hess_l", [x, p, lam_f, lam_g], [lam_f * h],
+                               ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
 
     @staticmethod
     def _plugin(opts: NMPCOptions) -> tuple[str]:
@@ -298,8 +337,12 @@ class NMPC(MPCProblem):
         eig = opts.eig_iter or (20000 if opts.transcription == "single-shooting" else 0)
         if eig:
             common["max_iter_eig"] = eig
+        if opts.hessian == "gauss-newton":  # PSD: no convexification
+            common["hess_lag"] = self._gn_hessian(self._nlp)
+        else:
+            common["convexify_strategy"] = opts.convexify
         return {**common, "qpsol": opts.qpsol, "qpsol_options": qp, "max_iter": max_iter,
-                "convexify_strategy": opts.convexify, "tol_pr": 10 * opts.tol,
+                "tol_pr": 10 * opts.tol,
                 "tol_du": 100 * opts.tol, "print_header": False, "print_iteration": False,
                 "print_status": False, "error_on_fail": False}
 
@@ -430,6 +473,8 @@ def _nmpc(ctx: Context, opts: NMPCOptions) -> NMPC:
     if opts.solver in ("sqpmethod", "rti") and opts.qpsol == "hpipm" and opts.nfz_slack > 0:
         raise ConfigValueError("nfz_slack", "CasADi's hpipm interface mis-solves the QPs with "
                                             "NFZ slacks (measured); use qrqp or nfz_slack = 0")
+    if opts.hessian == "gauss-newton" and opts.solver not in ("sqpmethod", "rti"):
+        raise ConfigValueError("hessian", "gauss-newton is a Hessian of sqpmethod and rti")
     condensed = opts.transcription == "single-shooting"
     if condensed and opts.solver == "fatrop":
         raise ConfigValueError("transcription", "fatrop needs the stage structure of "
