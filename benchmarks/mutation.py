@@ -168,7 +168,9 @@ TARGETS: dict[str, tuple[str, ...]] = {
     # and the profiles' data
     "mpctrack/experiments/compare.py": ("parse_label",),
     "mpctrack/experiments/references.py": ("certify", "gap_bound"),
-    "mpctrack/experiments/compare_report.py": ("_label", "gaps", "summary", "profiles"),
+    "mpctrack/experiments/compare_report.py": ("_label", "gaps", "summary", "profiles",
+                                               "_set_line", "_fastest", "fastest_lines"),
+    "mpctrack/experiments/compare_stats.py": ("sgm", "reach", "time_sgm", "fastest_at"),
 }
 
 # One mutmut run per area, each with the fast tests aimed at its functions (test files, or
@@ -211,8 +213,9 @@ AREAS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                      "tests/test_games_mixed.py::test_bimatrix_equilibrium_is_a_nash_point")),
     # a two-instance, two-solver compare computed by hand
     "compare": (("mpctrack/experiments/compare.py", "mpctrack/experiments/references.py",
-                 "mpctrack/experiments/compare_report.py"),
-                ("tests/test_compare_handcomputed.py", "tests/test_compare_bounds.py")),
+                 "mpctrack/experiments/compare_report.py", "mpctrack/experiments/compare_stats.py"),
+                ("tests/test_compare_handcomputed.py", "tests/test_compare_bounds.py",
+                 "tests/test_compare_summary.py")),
 }
 
 # every test file any area runs (the default of --test-files, for reference)
