@@ -343,13 +343,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workdir", type=Path, help="scratch directory (default: a temporary one)")
     ap.add_argument("--jobs", type=int, default=2, help="mutants tested at once per area")
     ap.add_argument("--parallel", type=int, default=2, help="areas run at once")
-    ap.add_argument("--only", default="", help="run only areas (or module paths) containing this")
+    ap.add_argument("--only", default="", help="run only this area, or the areas (or module "
+                    "paths) containing this")
     ap.add_argument("--test-files", nargs="*", help="run these tests (files or node ids) in "
                     "every area instead of each area's own (e.g. a whole old suite)")
     args = ap.parse_args(argv)
 
-    areas = {a: (mods, tests) for a, (mods, tests) in AREAS.items()
-             if args.only in a or any(args.only in m for m in mods)}
+    # an area's exact name selects that area alone ("report" is also in compare_report.py)
+    areas = {args.only: AREAS[args.only]} if args.only in AREAS else {
+        a: (mods, tests) for a, (mods, tests) in AREAS.items()
+        if args.only in a or any(args.only in m for m in mods)}
     work = args.workdir or Path(tempfile.mkdtemp(prefix="mpctrack-mutation-"))
     if work.exists():
         shutil.rmtree(work)
