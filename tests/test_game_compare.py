@@ -247,3 +247,15 @@ def test_shipped_board_games_agree_with_gambit(tmp_path: Path) -> None:
                                     "double-oracle"])]
     assert checked["agree_gambit"].astype(bool).all()
     assert (df[df["solver"] == "pure-enum"]["equilibria"] > 0).any()  # some have pure ones
+
+
+def test_a_false_equilibrium_claim_is_a_failure(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Checked, not trusted: Gambit's floating-point lcp once returned regret 0.08 on a
+    196 × 196 ch6-high game; any such claim is a failure with its own status."""
+    def liar(p: Problem, cache: dict) -> game_compare.Answer:
+        return game_compare.Answer(np.array([1.0, 0.0]), np.array([1.0, 0.0]), "nash")
+
+    monkeypatch.setitem(game_compare.SOLVERS, "lemke-howson", liar)
+    row = by_solver(solve_game(problem(PENNIES, -PENNIES), ["lemke-howson"]))["lemke-howson"]
+    assert row["status"] == "not-equilibrium" and row["failed"]
+    assert row["regret"] == 2.0 and "regret 2 > 1e-06" in row["error"]

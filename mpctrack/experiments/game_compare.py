@@ -3,31 +3,27 @@
 :func:`compare_games` solves each frozen game (:mod:`.game_instances`) with every game
 solver of the package and, when ``pygambit`` is importable, with Gambit's exact ones:
 
-=================  ===================================================================
-``tabu-nash``      tabu best-response search for a pure equilibrium (6.5.3), from both
-                   players' current cells, as ``board-nash`` (no equilibrium within its
-                   budget: plays the least-regret profile, as the planner does)
-``pure-enum``      every pure equilibrium, exhaustively (eq. 6.17-6.18)
-``zero-sum-lp``    the mixed equilibrium of the strategically equivalent zero-sum game
-                   Z = A - v(j)/c (cvxpy LP), when the game is strategically zero-sum
-``double-oracle``  the same game by double oracle (HiGHS)
-``support-enum``   every equilibrium by support enumeration (small games only)
-``lemke-howson``   one equilibrium by Lemke-Howson (nashpy)
-``minimax``        one-ply minimax, evader first (Fig. 6.9), with the evader's row
-                   against the UAV's actual position as the planner has it
-``utility-max``    the pursuer's best reply to the evader's current cell (6.5.1)
-``gambit-*``       ``enumpure`` (every pure equilibrium), ``lp`` (zero-sum value of Z),
-                   ``lcp`` (one equilibrium), ``enummixed`` (every extreme equilibrium,
-                   small games only)
-=================  ===================================================================
+* ``tabu-nash``: tabu best-response search for a pure equilibrium (6.5.3) from both
+  players' current cells, as ``board-nash`` (none within budget: its least-regret profile);
+* ``pure-enum``: every pure equilibrium, exhaustively (eq. 6.17-6.18);
+* ``zero-sum-lp`` (cvxpy) and ``double-oracle`` (HiGHS): the mixed equilibrium of the
+  strategically equivalent zero-sum game Z = A - v(j)/c, when there is one;
+* ``support-enum`` (small games only) and ``lemke-howson`` (nashpy);
+* ``minimax``: one-ply minimax, evader first (Fig. 6.9), with the evader's row against the
+  UAV's actual position as the planner has it; ``utility-max``: the best reply to the
+  evader's current cell (6.5.1);
+* ``gambit-enumpure`` (every pure equilibrium), ``gambit-lp`` (the value of Z),
+  ``gambit-lcp`` (one equilibrium), ``gambit-enummixed`` (every extreme one; small games).
 
 Every answer is checked before it is counted: its strategies are probability vectors of
 the game's sizes, and its *regret* — the ε-Nash gap max(max_i (Ay)_i - xAy,
 max_j (xB)_j - xBy) of what it plays — is measured on the frozen (A, B), whoever solved
-it, Gambit included. Against Gambit: every pure equilibrium a package solver reports must
-be one of ``enumpure``'s, and every zero-sum value must equal ``lp``'s to 1e-6. A solver
-that raises, exceeds its time limit or returns an invalid answer is that solver's failure
-on that game, recorded; every other result is kept.
+it, Gambit included; an answer that claims an equilibrium with a regret above
+1e-6·max(1, |A|, |B|) is a failure (``not-equilibrium``). Against Gambit: every pure
+equilibrium a package solver reports must be one of ``enumpure``'s, and every zero-sum
+value must equal ``lp``'s to 1e-6. A solver that raises, exceeds its time limit or returns
+an invalid answer is that solver's failure on that game, recorded; every other result is
+kept.
 """
 
 from __future__ import annotations
@@ -36,9 +32,7 @@ import contextlib
 import functools
 import json
 import math
-import signal
 import sys
-import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -47,11 +41,11 @@ from typing import Any
 
 import numpy as np
 
+from mpctrack.experiments.game_checks import SolverTimeout, regret, regret_tol, time_limit
 from mpctrack.experiments.game_gambit import gambit_equilibria, gambit_game, gambit_missing
 from mpctrack.experiments.game_instances import GameSet, find_game_sets, load_games
 from mpctrack.games import (
     double_oracle_search,
-    equilibrium_gaps,
     lemke_howson,
     minimax_one_ply,
     pure_nash_equilibria,
@@ -68,48 +62,12 @@ PACKAGE = ("tabu-nash", "pure-enum", "zero-sum-lp", "double-oracle", "support-en
            "lemke-howson", "minimax", "utility-max")
 GAMBIT = ("gambit-enumpure", "gambit-lp", "gambit-lcp", "gambit-enummixed")
 ZERO_SUM = ("zero-sum-lp", "double-oracle", "gambit-lp")
+CLAIMS = ("nash", "optimal", "support_fallback")  # statuses that claim an equilibrium
 VALUE_TOL = 1e-6  # zero-sum values agree with Gambit's to this (absolute), issue 24
 TIME_LIMIT = 5.0  # s per solver call (a choice: nashpy's Lemke-Howson may not return)
 ENUMMIXED_MAX = 12  # gambit-enummixed only when the smaller side has ≤ this many strategies
 SUPPORT_MAX = 1 << 14  # support-enum only up to this many support pairs (a choice: about
 #                        0.24 ms a pair measured, a 9 x 9 board game's 261 121 pairs take 63 s)
-
-
-def regret_tol(A: np.ndarray, B: np.ndarray) -> float:
-    """What counts as an equilibrium: regret ≤ 1e-6 of the payoffs' scale."""
-    return 1e-6 * max(1.0, float(np.abs(A).max()), float(np.abs(B).max()))
-
-
-def regret(A: np.ndarray, B: np.ndarray, x: np.ndarray, y: np.ndarray) -> float:
-    """ε-Nash gap of the mixed profile (x, y): the larger of the two players' best
-    gains by a unilateral deviation (0 exactly at a Nash equilibrium, eq. 6.17-6.18 for a
-    pure profile)."""
-    return max(equilibrium_gaps(A, B, x, y))
-
-
-class SolverTimeout(Exception):
-    """A solver call ran past its time limit."""
-
-
-@contextlib.contextmanager
-def time_limit(seconds: float | None) -> Iterator[None]:
-    """Raise :class:`SolverTimeout` in the block after ``seconds`` (SIGALRM; only in the
-    main thread, elsewhere no limit). A C call is interrupted when it returns."""
-    main = threading.current_thread() is threading.main_thread()
-    if not seconds or not main or not hasattr(signal, "setitimer"):
-        yield
-        return
-
-    def expire(signum: int, frame: Any) -> None:
-        raise SolverTimeout(f"over the {seconds:g} s time limit")
-
-    old = signal.signal(signal.SIGALRM, expire)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
 
 
 # ----------------------------------------------------------------- one game
@@ -339,7 +297,13 @@ def solve_game(p: Problem, solvers: Sequence[str], limit: float | None = TIME_LI
         pure_ok = None if ans.pure is None else all(
             regret(p.A, p.B, _one_hot(i, p.A.shape[0]), _one_hot(j, p.A.shape[1])) <= tol
             for i, j in ans.pure)
-        row.update(status=ans.status, regret=regret(p.A, p.B, ans.x, ans.y), value=ans.value,
+        r = regret(p.A, p.B, ans.x, ans.y)
+        if ans.status in CLAIMS and r > tol:  # it says equilibrium; it is not one
+            row.update(status="not-equilibrium", failed=True, regret=r, value=ans.value,
+                       error=f"{ans.status}: regret {r:.3g} > {tol:.3g}")
+            rows.append(row)
+            continue
+        row.update(status=ans.status, regret=r, value=ans.value,
                    pure=None if ans.pure is None else [list(q) for q in ans.pure],
                    pure_verified=pure_ok, equilibria=ans.equilibria,
                    played=_pure_of(ans.x, ans.y), **ans.extra)

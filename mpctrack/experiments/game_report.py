@@ -124,7 +124,8 @@ def report(df: Any, sets: Sequence[Any], solvers: Sequence[str], gambit_missing:
             "max_j (xB)_j − xBy) on the frozen (A, B): 0 at a Nash equilibrium. "
             "*eq.* = share of its answers with regret ≤ 1e-6·max(1, |A|, |B|). Solved = "
             "answers that passed the checks (probability vectors, finite values); failed = "
-            "raised, timed out or invalid; skipped = does not apply (not zero-sum, too "
+            "raised, timed out, invalid, or claimed an equilibrium with a regret above "
+            "that tolerance (not-equilibrium); skipped = does not apply (not zero-sum, too "
             "large). Times: wall ms of the solver call alone (median, 90th percentile), "
             "after one untimed warm-up per process.", "",
             markdown_table(["solver", "games", "solved", "failed", "skipped", "regret mean",
