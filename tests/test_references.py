@@ -140,3 +140,32 @@ def test_certify_and_gap_bound_definitions() -> None:
     assert gap_bound(3.0, 2.0) == pytest.approx(0.5)
     assert gap_bound(0.5, 0.0) == pytest.approx(0.5)  # max(|lb|, shift)
     assert gap_bound(None, 1.0) == float("inf")
+
+
+@pytest.mark.parametrize("form", ["thesis", "one-sided"])
+def test_fov_bound_below_every_plan(sets: dict[str, Path], form: str) -> None:
+    """With the heading-dependent J_f (eq. 5.6) switched on, the bound stays below the plans
+    in random boxes, and below the grid optimum."""
+    iset = load_set(sets["thesis"])
+    iset = dataclasses.replace(iset, cost=dataclasses.replace(iset.cost, w_f=30.0,
+                                                              fov_form=form))
+    ev = Evaluator(iset)
+    plain = Evaluator(dataclasses.replace(iset, cost=dataclasses.replace(iset.cost, w_f=0.0)))
+    rng = np.random.default_rng(2)
+    worst, positive = np.inf, 0
+    for i in range(iset.n):
+        bp, bp0 = BoundProblem(ev, i), BoundProblem(plain, i)
+        lo0, hi0 = bp.root
+        for _ in range(15):
+            a, b = rng.uniform(lo0, hi0), rng.uniform(lo0, hi0)
+            lo = np.minimum(a, b)
+            hi = lo + rng.uniform(0, 1, len(lo)) ** 3 * (np.maximum(a, b) - lo)
+            lb, _, _ = bp.bound(lo[None], hi[None])
+            om = rng.uniform(lo, hi, (40, len(lo)))
+            j = min(ev.cost_of_banks(i, bp.banks_of(o))[0] for o in om)
+            worst = min(worst, j - lb[0])
+            positive += lb[0] > bp0.bound(lo[None], hi[None])[0][0] + 1e-9  # J_f counted
+        best = _grid_min(ev, i, 5)
+        res = lower_bound(bp, best, tol=1e-3, max_boxes=2000)
+        assert res.lb <= best + 1e-9
+    assert worst >= -1e-9 and positive > 0

@@ -32,7 +32,8 @@ J_e = max(κ, λ) (eq. 5.2) with κ increasing and λ decreasing in the target d
 min J_e ≥ max(κ(d_min), λ(d_max)); the tracking term |d − d*| ≥ max(d_min − d*, d* − d_max,
 0); J_o (eq. 5.1) decreases with each NFZ distance; the shadow distance of eq. (5.3–5.5) is
 |t − s_i| = |p − q_i|/c1 with q_i = (c1 + 1)·o_i − c1·t (the shadow centre is affine in p),
-so J_sh^d ≥ Σ max(R_sh − d_max,i/c1, 0)²; J_f ≥ 0 (eq. 5.6). The costs module floors every
+so J_sh^d ≥ Σ max(R_sh − d_max,i/c1, 0)²; J_f (eq. 5.6) from the exact heading interval
+and the bearing range of the enclosure (:meth:`BoundProblem._fov_lb`). The costs module floors every
 distance as √(d² + 10⁻¹²), a monotone map, applied to the bounds too. Each bound is
 widened by 10⁻⁹ m + 10⁻¹² relative against rounding. A sum of per-stage minima never
 exceeds the minimum of the sum, so LB(box) = Σ_k w_k·LB_k(box) ≤ min over the box of J_p.
@@ -192,6 +193,10 @@ class BoundProblem:
         terms = self._term_lb(dmin, dmax)  # (B, K, M)
         lb = terms.sum(-1) @ self.w
         lin = self._linear_lb(oc, r, rad, diff, dc, dmin, dmax, terms)
+        if self.c.w_f > 0:  # a constant bound of its own, added to both
+            fov = self._fov_lb(lo, hi, ang[..., 0], rho_lo[..., 0], rho_hi[..., 0],
+                               lam_lo[..., 0], lam_hi[..., 0]) @ self.w
+            lb, lin = lb + fov, lin + fov
         # where to split: the turn rate holding most of the radius of the stages whose
         # centre cost is farthest above their bound (ties: the Lipschitz sensitivity)
         gap = self.w * np.maximum(stage_c - terms.sum(-1), 0.0)  # (B, K)
@@ -308,6 +313,31 @@ class BoundProblem:
         if c.w_track > 0:
             s = s + c.w_track * np.sign(d - c.track_distance)
         return s
+
+    def _fov_lb(self, lo: np.ndarray, hi: np.ndarray, ang: np.ndarray, rho_lo: np.ndarray,
+                rho_hi: np.ndarray, lam_lo: np.ndarray, lam_hi: np.ndarray) -> np.ndarray:
+        """w_f·J_f lower bounds (B, K), eq. (5.6): the heading after k steps lies in the
+        exact interval ψ_0 + δT·Σ_{j<k}[ω_j]; where the target-frame enclosure has ρ > 0 the
+        bearing to the target is a + π + atan2(λ, ρ), whose range over the rectangle is
+        reached at its corners; cos(η − α) then has an exact range over the error interval,
+        and |cos_err| ≤ |cos(η − α)| (the floored distance is the larger):
+        thesis 1 − cos² ≥ 1 − max cos², one-sided ½(1 − cos_err) ≥ ½(1 − max(cos, 0))."""
+        c, dt = self.c, self.dt
+        psi_lo = self.state[2] + dt * np.cumsum(lo, 1)
+        psi_hi = self.state[2] + dt * np.cumsum(hi, 1)
+        rp = np.where(rho_lo > 0, rho_lo, 1.0)
+        rq = np.where(rho_lo > 0, rho_hi, 1.0)
+        corners = np.stack([np.arctan2(lam_lo, rp), np.arctan2(lam_lo, rq),
+                            np.arctan2(lam_hi, rp), np.arctan2(lam_hi, rq)])
+        e_lo = ang + np.pi + corners.min(0) - psi_hi - self.ev.pan
+        e_hi = ang + np.pi + corners.max(0) - psi_lo - self.ev.pan
+        c_lo, c_hi = _cos_range(e_lo, e_hi)
+        if c.fov_form == "one-sided":
+            lb = 0.5 * (1.0 - np.maximum(c_hi, 0.0))
+        else:
+            lb = 1.0 - np.maximum(c_lo * c_lo, c_hi * c_hi)
+        lb = np.maximum(lb - 1e-12, 0.0)  # rounding of the angles
+        return c.w_f * np.where(rho_lo > 0, lb, 0.0)
 
     def _term_lb(self, dmin: np.ndarray, dmax: np.ndarray) -> np.ndarray:
         """Per-term lower bounds (B, K, M) from distance intervals to the anchors (M: the
