@@ -127,16 +127,27 @@ def figure_run(out: Any, formulation: str, planner: str, duration: float | None,
 
 
 def end_summary(text: str, out_dir: Any, lines: int = 10) -> str:
-    """What ``mpctrack reproduce`` prints at the end: the report's path, then the summary
-    table's rows (at most ``lines``; the rest named by count), not the whole report."""
+    """What ``mpctrack reproduce`` prints at the end: the report's path, the run count, the
+    findings' totals and the summary's first ``lines`` tables (thesis order; the rest named
+    by count), not the whole report."""
     rows = text.split("## Summary", 1)[-1].split("## Contents", 1)[0].splitlines()
-    table = [r for r in rows if r.startswith("| [")]
+    table = [[c.strip() for c in r.strip().strip("|").split("|")] for r in rows
+             if r.startswith("| [")]
     head = next((r for r in text.splitlines() if " runs of " in r), "")
-    out = [f"report: {Path(out_dir) / 'report.md'}", head]
-    for r in table[:lines]:
-        cols = [c.strip() for c in r.strip("|").split("|")]
+    totals: dict[str, int] = {}
+    for cols in table:
+        for part in cols[2].split("  ") if cols[2] != "–" else []:
+            sym, _, n = part.partition(" ")
+            totals[sym] = totals.get(sym, 0) + int(n)
+    words = {"✔": "hold", "≈": "not significant", "✘": "reversed",
+             "–": "too small to decide", "·": "not in this run"}
+    out = [f"report: {Path(out_dir) / 'report.md'}", head,
+           "findings: " + ", ".join(f"{s} {totals[s]} {words.get(s, '')}".rstrip()
+                                    for s in words if s in totals)]
+    for cols in table[:lines]:
         name = cols[0].split("]")[0].lstrip("[")
-        out.append(f"  {cols[1]:<3} {name:<26} {cols[2]:<14} {cols[3]}")
+        where = cols[3] if len(cols[3]) <= 72 else cols[3][:71] + "…"
+        out.append(f"  {cols[1]:<2} {name:<24} {where}")
     if len(table) > lines:
-        out.append(f"  … {len(table) - lines} more tables in the report")
+        out.append(f"  … and {len(table) - lines} more tables in the report")
     return "\n".join(out)

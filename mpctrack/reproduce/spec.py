@@ -311,15 +311,15 @@ def _summary(rows: list[tuple[TableSpec, list[str], Samples]]) -> list[str]:
     body = []
     for spec, symbols, samples in rows:
         where, figure = headline(spec, samples)
-        counts = " ".join(f"{s} {symbols.count(s)}" for s in ("✔", "≈", "✘", "–", "·")
-                          if symbols.count(s))
+        counts = "  ".join(f"{s} {symbols.count(s)}" for s in ("✔", "≈", "✘", "–", "·")
+                           if symbols.count(s))
         body.append([f"[{spec.name}](#{spec.name})" + (" (ours)" if spec.ours else ""),
-                     overall(symbols) or "no finding", counts or "–", f"{where}: {figure}"])
+                     overall(symbols) or "·", counts or "–", f"{where}: {figure}"])
     return ["## Summary", "",
             "One line per table: its findings' overall verdict (✔ every decided finding "
             "holds, ≈ some not significant, ✘ some significantly reversed, – too small to "
-            "decide: no verdict), the count of each, and its headline cell, thesis beside "
-            "ours.", "",
+            "decide: no verdict, · no finding in this run), the count of each, and its "
+            "headline cell, thesis beside ours.", "",
             markdown_table(["table", "verdict", "findings", "headline: thesis, ours"], body),
             ""]
 
