@@ -14,7 +14,7 @@ import pytest
 from mpctrack.experiments.bounds import BoundProblem, lower_bound
 from mpctrack.experiments.compare import CompareOptions, run_solver
 from mpctrack.experiments.instances import InstanceOptions, build_set, load_set
-from mpctrack.experiments.references import Evaluator, certify, gap_bound, reference
+from mpctrack.experiments.references import Evaluator, bound_columns, certify, gap_bound, reference
 from mpctrack.planners.search import bank_values
 from mpctrack.sim.build import load_formulation
 
@@ -140,6 +140,11 @@ def test_certify_and_gap_bound_definitions() -> None:
     assert gap_bound(3.0, 2.0) == pytest.approx(0.5)
     assert gap_bound(0.5, 0.0) == pytest.approx(0.5)  # max(|lb|, shift)
     assert gap_bound(None, 1.0) == float("inf")
+    row = bound_columns({"lower_bound": 2.0, "lb_method": "bnb(tol, 9 boxes)"}, 2.5, 2.01)
+    assert row == {"lower_bound": 2.0, "lb_method": "bnb(tol, 9 boxes)", "gap_bound": 0.25,
+                   "certified": True, "below_lower_bound": False}
+    assert bound_columns({"lower_bound": 2.0}, 1.9, 1.9)["below_lower_bound"]
+    assert bound_columns(None, 1.0, 1.0)["certified"] is False
 
 
 @pytest.mark.parametrize("form", ["thesis", "one-sided"])

@@ -204,6 +204,19 @@ def gap_bound(j: float | None, lb: float | None, shift: float = 1.0) -> float:
     return max(0.0, (j - lb) / max(abs(lb), shift))
 
 
+def bound_columns(rec: dict[str, Any] | None, j: float | None, ref: float,
+                  shift: float = 1.0) -> dict[str, Any]:
+    """The bound columns of one solver's row in compare's results: ``rec`` the instance's
+    reference record, ``j`` the solver's J_p, ``ref`` the final best known (after every
+    solver's plan). ``below_lower_bound`` flags a J_p under the bound by more than 1e-9
+    relative (a bug, never expected)."""
+    lb = None if rec is None else rec.get("lower_bound")
+    below = j is not None and lb is not None and j < lb - 1e-9 * max(1.0, abs(j))
+    return {"lower_bound": lb, "lb_method": None if rec is None else rec.get("lb_method"),
+            "gap_bound": gap_bound(j, lb, shift), "certified": certify(ref, lb, shift),
+            "below_lower_bound": below}
+
+
 # ------------------------------------------------------------------ the records
 def reference(iset: InstanceSet, opts: Any) -> list[dict[str, Any]]:
     """Upper and lower bounds of every instance of ``iset`` (module docstring); ``opts`` a
@@ -264,4 +277,5 @@ def reference(iset: InstanceSet, opts: Any) -> list[dict[str, Any]]:
     return out
 
 
-__all__ = ["Evaluator", "certify", "gap_bound", "reference", "zero_cost_share"]
+__all__ = ["Evaluator", "bound_columns", "certify", "gap_bound", "reference",
+           "zero_cost_share"]
