@@ -251,6 +251,9 @@ def _check_faulted_run(kind: str, form, res, inj: Injector, mode: str) -> None:
         info = inj.infos[d]
         assert info.get("solver_failures", 0) >= 1, f"{what}: decision {d} hid it: {info}"
         assert info.get("fallbacks", 0) >= 1, f"{what}: decision {d} no fallback: {info}"
+        if "answer_violations" in info:  # the MPC core's answer check (issue 23)
+            # a NaN "success" is a violated answer; a reported failure is not
+            assert info["answer_violations"] == int(mode == "nan"), f"{what}: {d}: {info}"
     for key in ("solver_failures", "fallbacks"):
         assert m[key] == sum(int(i.get(key, 0)) for i in inj.infos), (what, key)
     bank_max = max(u.bank_max for u in form.uavs)
