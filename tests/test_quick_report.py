@@ -63,7 +63,8 @@ def test_deterministic_runs_give_their_answer_without_a_p_value():
     # a quick run of deterministic runs shorter than the full ones answers nothing
     short = render_table(_spec(deterministic=True, quick_duration=60.0, duration=600.0),
                          _records(1), quick=True)
-    assert "too short to decide (60 s runs; the full run's 600 s is the answer)" in short
+    assert "too short to decide (60 s runs; deterministic, so the full run at 600 s is the " \
+        "answer), no verdict: a above b" in short
     assert not any(x.startswith("- ✔") for x in short.splitlines())
 
 
@@ -150,7 +151,9 @@ def test_runner_report_opens_with_summary_and_contents(tmp_path):
     assert not failures
     assert text.startswith("# mpctrack reproduce (quick)")
     assert text.index("## Summary") < text.index("## Contents") < text.index("## table-test-q")
-    assert "| [table-test-q](#table-test-q) | – | – 1 | arcs / arena: τ_vis: thesis 50.0%, ours " in text
+    assert "| [table-test-q](#table-test-q) | – | – 1 | arcs / arena: τ_vis: thesis 50.0%, " \
+        "ours " in text
+    assert "(15 s quick runs) |" in text
     assert "too small to decide (n = 2)" in text
     # the figure drew the table's own seed-0 run (its log), not a re-simulation
     assert (tmp_path / "logs" / "demo-arena--target-aim--seed0.npz").is_file()

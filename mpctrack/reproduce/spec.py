@@ -84,11 +84,11 @@ def findings(spec: TableSpec, samples: Samples, quick: bool = False
             out.append((NOT_RUN, f"- · could not be decided (check could not run: {err})"))
             continue
         if isinstance(verdict, Verdict) and short:
-            full = "each formulation's own duration" if spec.duration is None else \
+            full = "the formulations' own duration" if spec.duration is None else \
                 f"{spec.duration:g} s"
             out.append((UNDECIDED, f"- – {run}too short to decide ({spec.quick_duration:g} s "
-                                   f"runs; the full run's {full} is the answer), no verdict: "
-                                   f"{statement} (Δ {_delta(verdict)})"))
+                                   f"runs; deterministic, so the full run at {full} is the "
+                                   f"answer), no verdict: {statement} (Δ {_delta(verdict)})"))
         elif isinstance(verdict, Verdict) and not verdict.decided:
             out.append((UNDECIDED, f"- – {run}too small to decide (n = {verdict.n}), no "
                                    f"verdict: {statement} (Δ {_delta(verdict)})"))
@@ -311,6 +311,8 @@ def _summary(rows: list[tuple[TableSpec, list[str], Samples]]) -> list[str]:
     body = []
     for spec, symbols, samples in rows:
         where, figure = headline(spec, samples)
+        if samples.quick and spec.quick_duration is not None:
+            figure += f" ({spec.quick_duration:g} s quick runs)"
         counts = "  ".join(f"{s} {symbols.count(s)}" for s in ("✔", "≈", "✘", "–", "·")
                            if symbols.count(s))
         body.append([f"[{spec.name}](#{spec.name})" + (" (ours)" if spec.ours else ""),
