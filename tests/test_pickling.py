@@ -29,6 +29,11 @@ EXAMPLES: dict[str, tuple[Any, ...]] = {
     "mpctrack.cli:UsageError": ("--planners", "name at least one planner"),
     "mpctrack.games.solvers.result:GameSolverError": ("the LP is infeasible",),
     "mpctrack.games.solvers.pure:_BudgetExhausted": (),
+    "mpctrack.experiments.sweep:TaskError": ("OddError", "plugin.OddError: odd 1 2",
+                                             "Traceback (most recent call last): …"),
+    "mpctrack.experiments.game_checks:SolverTimeout": ("lemke-howson ran past 5 s",),
+    "mpctrack.experiments.game_compare:Skip": ("not zero-sum",),
+    "mpctrack.reproduce.table:LeftOut": (("row", "col"),),
 }
 
 
