@@ -182,7 +182,8 @@ def test_a_failing_solver_is_recorded_and_the_rest_kept(tmp_path: Path,
     df, failed = compare_games([s], tmp_path / "out", ["minimax", "utility-max", "pure-enum"],
                                time_limit_s=0.2)
     assert time.perf_counter() - t0 < 4
-    assert failed == 6
+    assert failed == 3  # the raising solver's tasks; the timeouts are counted in the frame
+    assert int(df["failed"].sum()) == 6
     assert set(df[df["solver"] == "minimax"]["status"]) == {"failed"}
     assert set(df[df["solver"] == "utility-max"]["status"]) == {"timeout"}
     kept = df[df["solver"] == "pure-enum"]

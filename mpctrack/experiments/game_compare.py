@@ -401,7 +401,8 @@ def compare_games(sets: Sequence[Path], out: Path, solvers: Sequence[str] | None
     """Solve every game of ``sets`` (set directories, or directories holding sets) with
     ``solvers`` (default: every package solver, and Gambit's when pygambit imports); write
     ``out/results.jsonl`` and ``out/report.md``. ``games`` keeps the first games of each
-    set. Returns the per-(game, solver) frame and the number of failed solver tasks."""
+    set. Returns the per-(game, solver) frame and the number of solver tasks that raised
+    (timeouts and answers that fail their check are counted in the frame and the report)."""
     import pandas as pd
 
     from mpctrack.experiments.game_report import report
@@ -433,7 +434,10 @@ def compare_games(sets: Sequence[Path], out: Path, solvers: Sequence[str] | None
         else:
             rows += res
     df = pd.DataFrame(rows)
-    failed = int(df["failed"].sum()) if len(df) else 0
+    # the run's health: tasks that raised or lost their worker. A timeout or an answer that
+    # fails its check is that solver's recorded (and reported) failure on that game, as a
+    # failed solve is in compare's decision points: the run itself did not fail.
+    failed = int((df["status"] == "failed").sum()) if len(df) else 0
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "results.jsonl", "w", encoding="utf-8") as fh:
