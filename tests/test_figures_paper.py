@@ -14,6 +14,7 @@ import matplotlib
 matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from matplotlib.patches import Circle  # noqa: E402
 from scipy import stats  # noqa: E402
 
 from mpctrack.experiments import plots  # noqa: E402
@@ -62,6 +63,13 @@ def check_figure(fig, name: str) -> None:
             xy = np.column_stack([np.asarray(line.get_xdata(), float),
                                   np.asarray(line.get_ydata(), float)])
             assert np.isfinite(xy).all(axis=1).sum() >= 2, f"{where}: a line through one point"
+        (x0, x1), (y0, y1) = sorted(ax.get_xlim()), sorted(ax.get_ylim())
+        for patch in ax.patches:  # an obstacle in view is drawn whole, never cut at the edge
+            if isinstance(patch, Circle):
+                (cx, cy), r = patch.center, patch.radius
+                if cx + r > x0 and cx - r < x1 and cy + r > y0 and cy - r < y1:
+                    assert (x0 <= cx - r + 0.5 and cx + r - 0.5 <= x1 and y0 <= cy - r + 0.5
+                            and cy + r - 0.5 <= y1), f"{where}: a disc cut at the edge"
     for ax in bars:
         cb = ax._colorbar
         label = cb.ax.get_ylabel() if cb.orientation == "vertical" else cb.ax.get_xlabel()

@@ -314,9 +314,15 @@ def landscape(formulation: str, path: Path, quick: bool, planner: str = "utility
     discs = [(c, r) for occ in (w.cylinders, w.domes) for c, r in zip(occ.centers, occ.radii,
                                                                        strict=True)]
     discs += [(c, r + w.nfz_margin) for c, r in zip(w.nfz_centers, w.nfz_radii, strict=True)]
-    for c, r in discs:
-        if np.all(np.asarray(c) + r >= lo) and np.all(np.asarray(c) - r <= hi):
-            lo, hi = np.minimum(lo, np.asarray(c) - r - 2), np.maximum(hi, np.asarray(c) + r + 2)
+    grown = True
+    while grown:  # until no disc is cut (each pass can only add discs: it ends)
+        grown = False
+        for c, r in discs:
+            c = np.asarray(c, dtype=float)
+            if np.all(c + r >= lo) and np.all(c - r <= hi) and (
+                    np.any(c - r < lo) or np.any(c + r > hi)):
+                lo, hi = np.minimum(lo, c - r - 2), np.maximum(hi, c + r + 2)
+                grown = True
     # NFZ cells (pursuer) and ground obstacles (evader) in grey
     cmap = plt.get_cmap("viridis").with_extremes(bad="0.35")
     for ax, values, mask, title, bar in (
