@@ -79,8 +79,9 @@ def test_a_crash_and_an_unpicklable_error_fail_only_their_jobs(plugin: str,
            Job(arena, "t24-odd", 0, 5.0, plugins=(plugin,)),
            Job(arena, "random-arcs", 2, 5.0, plugins=(plugin, str(broken)))]
     good = [Job(arena, "random-arcs", s, 5.0, plugins=(plugin,)) for s in range(2)]
-    records, failures = run_sweep(bad + good, tmp_path, executor="processes", workers=2,
-                                  progress=False)
+    # the crash last: the pool is restarted for the calls in flight only (fewer spawns)
+    records, failures = run_sweep(bad[1:] + good + bad[:1], tmp_path, executor="processes",
+                                  workers=2, progress=False)
     assert sorted(r["seed"] for r in records) == [0, 1]
     assert {r["planner"] for r in records} == {"random-arcs"}
     why = {(j.planner, j.seed): msg for j, msg in failures}
