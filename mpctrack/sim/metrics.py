@@ -13,11 +13,11 @@
 * ``min_nfz_clearance_m`` — least clearance along the flown arcs (None without NFZs);
 * ``decision_ms_median`` / ``decision_ms_p95`` — planner wall time per decision;
 * ``realtime_factor`` — simulated seconds per wall-clock second;
-* the decision counters of :data:`DECISION_COUNTERS`, summed over a run's decisions from
-  ``Decision.info``: ``solver_failures``, ``fallbacks``, ``safety_overrides`` and
-  ``answer_violations`` — solver answers reported as a success that failed the MPC core's
-  check (bounds, dynamics, NFZ, finite values: :mod:`mpctrack.planners.mpc.checks`), each
-  also counted in ``solver_failures``;
+* the decision counters summed over a run's decisions from ``Decision.info``
+  (``mpctrack.sim.loop.COUNTERS``): ``solver_failures``, ``fallbacks``,
+  ``safety_overrides`` and ``answer_violations`` — solver answers reported as a success
+  that failed the MPC core's check (bounds, dynamics, NFZ, finite values:
+  :mod:`mpctrack.planners.mpc.checks`), each also counted in ``solver_failures``;
 * estimation (:func:`estimation_metrics`): ``est_rmse_seen_m`` / ``est_rmse_hidden_m`` —
   RMSE of the planners' target estimate while the target is in view / hidden (with full
   information: 0 / the error of the last sighting); ``track_loss_episodes`` — stretches of
@@ -30,9 +30,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-
-
-DECISION_COUNTERS = ("solver_failures", "fallbacks", "safety_overrides", "answer_violations")
 
 
 def rising_edges(flag: np.ndarray) -> int:
