@@ -37,8 +37,6 @@ from typing import Any
 
 import psutil
 
-signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # stop the cluster in `finally`
-
 HERE = Path(__file__).resolve().parent
 ENV = dict(os.environ)  # the subprocesses' environment (PYTHONPATH of the snapshot)
 BASELINE = Path("/work/shared/baselines/full-75b39e5/results.jsonl")
@@ -111,26 +109,36 @@ class Cluster:
         self.log.close()
 
 
-def tiny_tasks(address: str, sizes: list[int]) -> dict[str, Any]:
+def tiny_tasks(cluster: Cluster, sizes: list[int]) -> dict[str, Any]:
     """Elapsed time of ``m`` no-op tasks (``abs``) through sweep's dask executor, for each
-    batch size; the least-squares line gives the overhead per job and the fixed cost."""
+    batch size (after a warm-up batch: the workers import mpctrack on their first task);
+    the least-squares line gives the overhead per job and the fixed cost. The CPU time of
+    the scheduler, the workers and this client per task is the load-independent figure."""
     import numpy as np
 
     from mpctrack.experiments.sweep import execute_calls
+    address = cluster.address
     t0 = time.perf_counter()
     dict(execute_calls(abs, list(range(-20, 0)), "dask", scheduler=address))
-    warm = time.perf_counter() - t0  # the workers import mpctrack on their first task
+    warm = time.perf_counter() - t0
+    s0, w0, c0 = cluster.scheduler_cpu(), cluster.worker_cpu(), time.process_time()
     rows = []
     for m in sizes:
         t0 = time.perf_counter()
         out = dict(execute_calls(abs, list(range(-m, 0)), "dask", scheduler=address))
         dt = time.perf_counter() - t0
         assert all(out[k] == -k for k in out) and len(out) == m, "tiny tasks lost or wrong"
-        rows.append({"tasks": m, "elapsed_s": round(dt, 4), "load": load()})
+        rows.append({"tasks": m, "elapsed_s": round(dt, 4),
+                     "ms_per_task": round(1e3 * dt / m, 2), "load": load()})
+    n = sum(sizes)
+    cpu = {"scheduler": cluster.scheduler_cpu() - s0, "workers": cluster.worker_cpu() - w0,
+           "client": time.process_time() - c0}
     slope, icpt = np.polyfit([r["tasks"] for r in rows], [r["elapsed_s"] for r in rows], 1)
     return {"warm_up_s": round(warm, 3), "batches": rows,
             "overhead_ms_per_job": round(1e3 * float(slope), 3),
-            "fixed_s": round(float(icpt), 3)}
+            "fixed_s": round(float(icpt), 3),
+            "cpu_ms_per_task": {k: round(1e3 * v / n, 3) for k, v in cpu.items()},
+            "cpu_ms_per_task_total": round(1e3 * sum(cpu.values()) / n, 3)}
 
 
 def reproduce(tables: list[str], out: Path, extra: list[str]) -> dict[str, Any]:
@@ -254,6 +262,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--work-tree", action="store_true",
                     help="run the work tree's code, not a snapshot of HEAD")
     args = ap.parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # stop the cluster in `finally`
     tables_ = args.tables.split(",")
     res: dict[str, Any] = {"tables": tables_, "load_start": load(), "clusters": []}
     with tempfile.TemporaryDirectory() as tmpd:
@@ -271,10 +280,7 @@ def main(argv: list[str] | None = None) -> int:
                 addr = cl.start()
                 print(f"load {load()}: cluster of {n} worker(s) at {addr}", flush=True)
                 row: dict[str, Any] = {"workers": n}
-                c0, s0 = cl.worker_cpu(), cl.scheduler_cpu()
-                row["tiny"] = tiny_tasks(addr, [int(x) for x in args.tiny.split(",")])
-                row["tiny"]["scheduler_cpu_s"] = round(cl.scheduler_cpu() - s0, 2)
-                row["tiny"]["worker_cpu_s"] = round(cl.worker_cpu() - c0, 2)
+                row["tiny"] = tiny_tasks(cl, [int(x) for x in args.tiny.split(",")])
                 print(f"  tiny tasks: {row['tiny']}", flush=True)
                 c0, s0 = cl.worker_cpu(), cl.scheduler_cpu()
                 d = tmp / f"dask-{n}"

@@ -52,9 +52,11 @@ def load() -> list[float]:
 def fit_power(x: Sequence[float], y: Sequence[float]) -> dict[str, Any]:
     """Least-squares line of log y on log x: ``y ≈ c · x**exponent``. Returns the
     exponent, log c, R² and the points used."""
-    lx, ly = np.log(np.asarray(x, float)), np.log(np.asarray(y, float))
-    if len(lx) < 2 or not (np.all(np.isfinite(lx)) and np.all(np.isfinite(ly))):
+    xa, ya = np.asarray(x, float), np.asarray(y, float)
+    if len(xa) < 2 or not (np.all(xa > 0) and np.all(ya > 0) and np.all(np.isfinite(xa))
+                           and np.all(np.isfinite(ya))):
         raise ValueError("fit_power needs two or more positive, finite points")
+    lx, ly = np.log(xa), np.log(ya)
     slope, icpt = np.polyfit(lx, ly, 1)
     res = ly - (slope * lx + icpt)
     tot = float(np.sum((ly - ly.mean()) ** 2))
@@ -85,15 +87,25 @@ def timed(fn: Callable[[], Any], repeat: int, warm: bool = True) -> tuple[float,
 
 def curve(name: str, x_label: str, xs: list[float], rows: list[dict[str, Any]], key: str,
           theory: str, expected: float | None, tol: float, exp_fit: bool = False,
-          fit_from: int = 0) -> dict[str, Any]:
-    """One curve: ``rows[i][key]`` against ``xs``, fitted over ``xs[fit_from:]``."""
+          fit_from: int = 0, worst_base: float | None = None) -> dict[str, Any]:
+    """One curve: ``rows[i][key]`` against ``xs``, fitted over ``xs[fit_from:]``.
+    ``end_slope`` is the log-log slope of the last two points (where a fixed cost per call
+    weighs least); ``worst_base``: the worst-case growth per unit of x of an exponential
+    curve (A*: b), beside which the semi-log fit's base is read."""
     ys = [r[key] for r in rows]
     fx, fy = xs[fit_from:], ys[fit_from:]
     out: dict[str, Any] = {"name": name, "x": x_label, "y": key, "xs": xs, "rows": rows,
                            "fit": fit_power(fx, fy), "theory": theory,
                            "expected_exponent": expected, "load": load()}
+    out["end_slope"] = round(math.log(ys[-1] / ys[-2]) / math.log(xs[-1] / xs[-2]), 3)
     if exp_fit:
         out["fit_exp"] = fit_exp(fx, fy)
+        if worst_base is not None:
+            base = out["fit_exp"]["base"]
+            out["departs"] = bool(base < 0.5 * worst_base)
+            out["verdict"] = (f"growth ×{base:.2f} per step against the worst case "
+                              f"×{worst_base:g} (b)" + (": the heuristic prunes most of "
+                                                        "the tree" if out["departs"] else ""))
     if key == "cpu_ms" and "ms" in rows[0]:  # the wall-clock medians, for comparison
         out["fit_wall"] = fit_power(fx, [r["ms"] for r in rows[fit_from:]])
     if expected is not None:
@@ -172,8 +184,9 @@ def horizon_curves(quick: bool) -> list[dict[str, Any]]:
     """Greedy, A*, NMPC (RTI and converged) and LTV-MPC on ch5-road-simple against N."""
     form = mpctrack.load_formulation(mpctrack.find_formulation("ch5-road-simple"))
     dur = 30.0 if quick else 90.0
+    b = float(form.planner_spec("astar-pred").options.branching)
     specs = [
-        ("greedy", "greedy-pred", {}, [2, 4, 8, 16] if quick else [2, 4, 8, 16, 32],
+        ("greedy", "greedy-pred", {}, [2, 4, 8, 16, 32, 48],
          "O(N·D): D constant-bank rollouts of N steps, each step's cost O(1) in N",
          1.0, False),
         ("astar", "astar-pred", {}, [2, 3, 4, 5, 6] if quick else [2, 3, 4, 5, 6, 7, 8],
@@ -204,7 +217,7 @@ def horizon_curves(quick: bool) -> list[dict[str, Any]]:
                   f"wall (fallbacks "
                   f"{rows[-1]['fallbacks']}), load {rows[-1]['load'][0]}", flush=True)
         out.append(curve(f"{name} vs N", "horizon N", [float(n) for n in ns], rows, "cpu_ms",
-                         theory, expected, 0.35, exp_fit))
+                         theory, expected, 0.35, exp_fit, worst_base=b if exp_fit else None))
     return out
 
 
@@ -248,8 +261,9 @@ def world_curves(quick: bool) -> list[dict[str, Any]]:
     py, psi = rng.uniform(-half, half, 41 * 6), rng.uniform(-np.pi, np.pi, 41 * 6)
     tx, ty = float(px[0]) + 50.0, float(py[0])
     opts = CostOptions()
+    p0, tgts = np.array([px[0], py[0]]), np.array([[tx, ty]])
     rep = 9 if quick else 25
-    los, occ, nfz = [], [], []
+    los, occ, nfz, near = [], [], [], []
     for n in ns:
         c, r, h = _discs(rng, n, half)
         world = mpctrack.World(bounds=np.array([-half, -half, half, half]),
@@ -259,23 +273,37 @@ def world_curves(quick: bool) -> list[dict[str, Any]]:
                     "pairs": pairs, "visible": int(vis.sum()), "load": load()})
         s_occ = Scene(occ_centers=c, occ_radii=r)
         s_nfz = Scene(nfz_centers=c, nfz_radii=r)
+        c2, r2, _ = _discs(rng, n, half)
+        s_all = Scene(nfz_centers=c2, nfz_radii=r2, occ_centers=c, occ_radii=r,
+                      nfz_margin=10.0)
+        def planner_cost(s: Scene = s_all) -> Any:  # what search.py / mpc/core.py do
+            sub = s.near(p0, 120.0, tgts, 10.0, opts.r_sh, opts.c1)
+            return uav_stage_cost(px, py, psi, tx, ty, sub, opts), len(sub.occ_radii)
+        w, cpu, (_, kept) = timed(planner_cost, rep)
+        near.append({"n": n, "ms": round(w, 4), "cpu_ms": round(cpu, 4), "kept": kept,
+                     "load": load()})
         for scene, rows in ((s_occ, occ), (s_nfz, nfz)):
             w, cpu, j = timed(lambda s=scene: uav_stage_cost(px, py, psi, tx, ty, s, opts), rep)
             rows.append({"n": n, "ms": round(w, 4), "cpu_ms": round(cpu, 4),
                          "points": len(px), "cost_sum": float(np.sum(j)), "load": load()})
         print(f"  n={n}: LOS {los[-1]['cpu_ms']:.3f} ms CPU, J (occluders) "
-              f"{occ[-1]['cpu_ms']:.3f}, J (NFZs) {nfz[-1]['cpu_ms']:.3f}", flush=True)
+              f"{occ[-1]['cpu_ms']:.3f}, J (NFZs) {nfz[-1]['cpu_ms']:.3f}, J on Scene.near "
+              f"{near[-1]['cpu_ms']:.3f} ({near[-1]['kept']} occluders kept)", flush=True)
     x = [float(n) for n in ns]
     return [
         curve("line of sight vs occluders", "cylinders", x, los, "cpu_ms",
               f"O(pairs · occluders): one closed-form quadratic per (pair, cylinder); "
               f"{pairs} pairs", 1.0, 0.25, fit_from=2),
         curve("J_i^d vs occluders", "occluders", x, occ, "cpu_ms",
-              "O(points · occluders): the shadow term (5.5) is a min over shadow centres",
+              "O(points · occluders): the shadow term (5.5) sums over the shadow centres",
               1.0, 0.25, fit_from=2),
         curve("J_i^d vs NFZs", "NFZs", x, nfz, "cpu_ms",
               "O(points · NFZs): the NFZ term (5.1) sums over the zones", 1.0, 0.25,
               fit_from=2),
+        curve("J_i^d on Scene.near's sub-scene vs occluders + NFZs", "occluders", x, near,
+              "cpu_ms", "O(n) for the exact filter (one distance per obstacle) + "
+              "O(points · kept) for the cost: linear in n with a small slope until the "
+              "filter dominates", 1.0, 0.5, fit_from=2),
     ]
 
 
@@ -450,12 +478,13 @@ def main(argv: list[str] | None = None) -> int:
         res["curves"] += got if isinstance(got, list) else [got]
     res.update(load_end=load(), wall_s=round(time.perf_counter() - t0, 1),
                cpu_s=round(time.process_time() - c0, 1))
-    print(f"\n{'curve':<38} {'exponent':>8} {'R²':>6} {'expected':>8}  verdict / theory")
+    print(f"\n{'curve':<52} {'exponent':>8} {'R²':>5} {'end':>6} {'expected':>8}  verdict")
     for c in res["curves"]:
         extra = f"; growth ×{c['fit_exp']['base']:.2f} per unit" if "fit_exp" in c else ""
         exp = "—" if c["expected_exponent"] is None else f"{c['expected_exponent']:g}"
-        print(f"{c['name']:<38} {c['fit']['exponent']:8.2f} {c['fit']['r2']:6.2f} {exp:>8}  "
-              f"{c.get('verdict', c['theory'])}{extra}")
+        print(f"{c['name']:<52} {c['fit']['exponent']:8.2f} {c['fit']['r2']:5.2f} "
+              f"{c['end_slope']:6.2f} {exp:>8}  {c.get('verdict', '')}{extra}")
+        print(f"    theory: {c['theory']}")
     print(f"wall {res['wall_s']} s, CPU {res['cpu_s']} s, load {res['load_start']} → "
           f"{res['load_end']}")
     if args.json:
