@@ -120,7 +120,8 @@ def test_the_report_names_the_fastest_exact_solver_and_what_speed_buys(tmp_path)
     assert "- **time sgm ms**: shifted geometric mean of the solve time, shift 1 ms" in text
     # bounds: six instances certified (J_ref − lb = 0.001 ≤ 1 %), two not (0.5)
     assert "Lower bounds on 8 of 8 instances (bnb); proven within 1 % (certified" in text
-    assert "on **75 %**." in text
+    assert "on **75 %**; solves below their lower bound (by more than 1e-9 relative: a " \
+        "bug): 0." in text
     # the failed solves are counted (2 raised) and make the exit status 1
     assert "**2 failed**" in text
 
@@ -179,3 +180,19 @@ def test_fastest_lines_are_the_reports() -> None:
     assert lines[0] == "cost thesis (sets pooled):"
     assert all(ln in text for ln in lines[1:])
     assert any(ln.startswith("- **gap ≤ 1e-6**") and "**E**" in ln for ln in lines)
+
+
+def test_a_solve_below_its_lower_bound_is_counted(tmp_path) -> None:
+    df = _frame()
+    low = (df["planner"] == "G") & (df["instance"] == 7)
+    df.loc[low, "cost"] = 0.4  # below the instance's lower bound 0.5: flagged, counted
+    df.loc[low, "below_lower_bound"] = True
+    text = render(df, tmp_path, figures=False)
+    assert "solves below their lower bound (by more than 1e-9 relative: a bug): 1." in text
+    assert int(pd.DataFrame(gaps([{"set_key": "k", "set": "S", "cost_variant": "c", "mode": "ref",
+                                   "planner": "r", "rows": [{"instance": 0, "enum": 1.0,
+                                                             "lower_bound": 0.5}]},
+                                  {"set_key": "k", "set": "S", "cost_variant": "c",
+                                   "mode": "cold", "planner": "P",
+                                   "rows": [{"instance": 0, "cost": 0.4, "time_ms": 1.0}]}])
+                            )["below_lower_bound"].sum()) == 1

@@ -67,7 +67,6 @@ def gaps(lines: Sequence[dict[str, Any]], shift: float = 1.0) -> list[dict[str, 
                 j = r.get("cost")
                 gap = math.inf if j is None else max(0.0, (j - ref) / (ref + shift))
                 proven_b = ref_r.get("astar_b") or ref_r.get("enum_b")
-                lb = ref_r.get("lower_bound")
                 rows.append({
                     "set": g["set"], "cost_variant": g["cost_variant"], "set_key": g["set_key"],
                     "instance": i, "sequence": r.get("sequence"), "step": r.get("step"),
@@ -78,26 +77,20 @@ def gaps(lines: Sequence[dict[str, Any]], shift: float = 1.0) -> list[dict[str, 
                     "gap": gap, "time_ms": r.get("time_ms"), "iterations": r.get("iterations"),
                     "status": r.get("status"), "failure": bool(r.get("failure")),
                     "error": r.get("error"), "nfz_violation_m": r.get("nfz_violation_m"),
-                    "zero_ref": ref <= ZERO, "lower_bound": lb, "lb_method": ref_r.get(
-                        "lb_method"), "gap_bound": gap_bound(j, lb, shift),
-                    "certified": _certify(ref, lb, shift)})
+                    "zero_ref": ref <= ZERO, **_bounds(ref_r, j, ref, shift)})
     return rows
 
 
-def gap_bound(j: float | None, lb: float | None, shift: float = 1.0) -> float:
-    """:func:`~mpctrack.experiments.references.gap_bound` (an upper bound on J's gap to the
-    unknown continuous optimum; ∞ for a failed solve), NaN without a lower bound."""
-    from mpctrack.experiments.references import gap_bound as bound
+def _bounds(rec: dict[str, Any], j: float | None, ref: float, shift: float) -> dict[str, Any]:
+    """references.bound_columns of one row (lower_bound, lb_method, gap_bound, certified,
+    below_lower_bound); gap_bound NaN where the reference carries no lower bound."""
+    from mpctrack.experiments.references import bound_columns
 
-    return math.nan if lb is None else bound(j, lb, shift)
-
-
-def _certify(ref: float, lb: float | None, shift: float) -> bool:
-    """The bounds meet within 1 % (references.certify), against the final J_ref (which a
-    solver's own plan may have lowered)."""
-    from mpctrack.experiments.references import certify
-
-    return bool(lb is not None and math.isfinite(ref) and certify(ref, lb, shift))
+    cols = bound_columns(rec, j, ref, shift)
+    if cols["lower_bound"] is None:
+        cols["gap_bound"] = math.nan
+    cols["certified"] = bool(cols["certified"]) and math.isfinite(ref)
+    return cols
 
 
 ERROR_STATUS = ("exception:", "task-error:")  # a solve that raised, a task that failed whole
@@ -301,10 +294,13 @@ def _set_line(s: str, g: Any) -> str:
     if "lower_bound" in ref and ref["lower_bound"].notna().any():
         has = ref["lower_bound"].notna()
         methods = ref.loc[has, "lb_method"].astype(str).str.split("(").str[0]
+        below = int(g["below_lower_bound"].fillna(False).astype(bool).sum()) \
+            if "below_lower_bound" in g else 0
         line += (f" Lower bounds on {int(has.sum())} of {len(ref)} instances "
                  f"({', '.join(sorted(set(methods)))}); proven within 1 % (certified: J_ref − "
                  f"lower bound ≤ 1 % of max(|J_ref|, 1)) on "
-                 f"**{100 * ref['certified'].mean():.0f} %**.")
+                 f"**{100 * ref['certified'].mean():.0f} %**; solves below their lower bound "
+                 f"(by more than 1e-9 relative: a bug): {below}.")
     return line
 
 
@@ -471,5 +467,5 @@ def _np(v: Any) -> Any:
     raise TypeError(type(v).__name__)
 
 
-__all__ = ["count_failed", "fastest_lines", "gap_bound", "gaps", "is_error", "profile_figure",
-           "profiles", "render", "summary", "time_grid", "write"]
+__all__ = ["count_failed", "fastest_lines", "gaps", "is_error", "profile_figure", "profiles",
+           "render", "summary", "time_grid", "write"]
