@@ -129,3 +129,90 @@ def test_finding_lines_for_other_answers() -> None:
     (["–", "✔"], "✔"), (["–", "·"], "–"), (["·"], "–"), ([], ""), (["–", "≈"], "≈")])
 def test_a_tables_overall_verdict(symbols, expected) -> None:
     assert overall(symbols) == expected
+
+
+def test_cell_values_clipped_to_the_metrics_range() -> None:
+    from mpctrack.reproduce.spec import _fmt_clipped
+
+    assert _fmt_clipped("visibility_ratio", 0.5, 0.1) == "50.0% ± 10.0"  # inside [0, 1]
+    assert _fmt_clipped("visibility_ratio", 0.95, 0.1) == "95.0% [85.0, 100.0]"
+    assert _fmt_clipped("visibility_ratio", 0.05, 0.1) == "5.0% [0.0, 15.0]"
+    assert _fmt_clipped("visibility_ratio", 0.5, float("nan")) == "50.0%"  # one seed
+    assert _fmt_clipped("visibility_ratio", float("nan"), 0.1) == "–"
+    assert _fmt_clipped("vis_loss_s", 3.0, 5.0) == "3.0 [0.0, 8.0]"  # seconds ≥ 0
+    assert _fmt_clipped("vis_loss_s", 3.0, 2.0) == "3.0 ± 2.0"
+    assert _fmt_clipped("min_nfz_clearance_m", -1.0, 3.0) == "-1.0 ± 3.0"  # no range
+
+
+def test_cells_left_out_of_a_quick_run() -> None:
+    spec = _spec(quick_columns=("a",))
+    recs = _records({"spiral": A, "circle": B})
+    s = Samples(spec, recs, quick=True)
+    assert s.quick is True and Samples(spec, recs).quick is False
+    assert s.has(("r", "a")) and not s.has(("r", "b"))
+    with pytest.raises(LookupError) as err:
+        s[("r", "b")]
+    assert err.value.args[0] == ("r", "b")
+    assert Samples(spec, recs)[("r", "b")][VIS] == pytest.approx(float(np.mean(B)))
+    check = paired_check(("r", "a"), ("r", "b"), VIS, "higher", "a above b")
+    spec = _spec([check, check], quick_columns=("a",))
+    lines = [line for _, line in findings(spec, Samples(spec, recs, quick=True), quick=True)]
+    assert lines == ["- · quick run: not decided, cell r / b is left out of the quick run"] * 2
+    lines = [line for _, line in findings(spec, Samples(spec, recs))]  # not quick: decided
+    assert lines[0].startswith("- ✔ holds: a above b (Δ ")
+
+
+def test_a_cell_without_runs_and_a_record_without_a_seed() -> None:
+    recs = [{"formulation": "ch4-static", "planner": "spiral", "metrics": {VIS: 0.5}}]
+    s = Samples(_spec(), recs)
+    assert s.seeds(("r", "a")) == [0]
+    with pytest.raises(KeyError, match=r"no runs for cell \('r', 'b'\)"):
+        s[("r", "b")]
+    assert s.statuses(("r", "nowhere")) == {}
+
+
+def test_pairs_are_the_seeds_both_cells_ran() -> None:
+    recs = _records({"spiral": A[:4], "circle": B})  # circle has one more seed
+    v = Samples(_spec(), recs).paired(("r", "a"), ("r", "b"), VIS, "higher")
+    assert v == paired_verdict(A[:4], B[:4], "higher")
+
+
+def test_every_check_is_reported_after_one_fails() -> None:
+    recs = _records({"spiral": A, "circle": B})
+    ok = paired_check(("r", "a"), ("r", "b"), VIS, "higher", "fine")
+
+    def bad(s):
+        raise KeyError("x")
+    spec = _spec([bad, ok])
+    out = findings(spec, Samples(spec, recs))
+    assert [sym for sym, _ in out] == ["·", "✔"]
+
+
+def test_deterministic_quick_runs_shorter_than_the_full_run_decide_nothing() -> None:
+    recs = _records({"spiral": [0.7], "circle": [0.5]})
+    check = paired_check(("r", "a"), ("r", "b"), VIS, "higher", "a above b")
+
+    def line(quick, **kw):
+        spec = _spec([check], deterministic=True, **kw)
+        return findings(spec, Samples(spec, recs), quick)[0]
+
+    sym, text = line(True, quick_duration=100.0, duration=600.0)
+    assert sym == "–" and text.startswith("- – quick run: too short to decide (100 s runs")
+    assert "600 s" in text and text.endswith("no verdict: a above b (Δ +0.2)")
+    sym, text = line(True, quick_duration=100.0)
+    assert sym == "–" and "the formulations' own duration" in text and "600" not in text
+    for quick, kw in ((False, dict(quick_duration=100.0, duration=600.0)),
+                      (True, dict(quick_duration=600.0, duration=600.0)),
+                      (True, dict(duration=600.0))):
+        sym, text = line(quick, **kw)
+        assert sym == "✔" and text.startswith(("- ✔ holds: a above b", "- ✔ holds: a above")), kw
+    spec = _spec([check], quick_duration=100.0, duration=600.0)  # seeded runs: n decides
+    sym, text = findings(spec, Samples(spec, _records({"spiral": A, "circle": B})), True)[0]
+    assert sym == "✔"
+
+
+def test_findings_are_not_a_quick_runs_by_default() -> None:
+    check = paired_check(("r", "a"), ("r", "b"), VIS, "higher", "a above b")
+    spec = _spec([check])
+    (_, line), = findings(spec, Samples(spec, _records({"spiral": A[:2], "circle": B[:2]})))
+    assert line.startswith("- – too small to decide (n = 2), no verdict: a above b")
