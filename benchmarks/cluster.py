@@ -232,18 +232,22 @@ def report_phase(records: list[dict[str, Any]]) -> dict[str, Any]:
 
 def project(walls: list[float], ordered: list[float], overhead_s: float, serial_s: float,
             workers: list[int]) -> list[dict[str, Any]]:
-    """Projected wall time of the full job set on each worker count (Amdahl with the
-    measured job lengths: list scheduling, plus a serial report phase)."""
+    """Projected wall time of a job set on each worker count (Amdahl with the measured job
+    lengths): list scheduling of ``walls`` longest first (LPT) and of ``ordered`` (today's
+    jobs found in the baseline) both longest first and in submission order; each job
+    lengthened by the per-job overhead, plus the serial part (report, connection)."""
     total, longest = sum(walls), max(walls)
     out = []
     for w in workers:
         with_o = [t + overhead_s for t in walls]
         m_lpt = lpt(sorted(with_o, reverse=True), w)
-        m_ord = lpt([t + overhead_s for t in ordered], w) if ordered else None
+        today = [t + overhead_s for t in ordered]
         bound = max(longest + overhead_s, sum(with_o) / w)
         out.append({"workers": w, "lpt_jobs_s": round(m_lpt, 1),
-                    "submission_order_jobs_s": None if m_ord is None else round(m_ord, 1),
                     "lower_bound_jobs_s": round(bound, 1),
+                    "today_lpt_jobs_s": round(lpt(sorted(today, reverse=True), w), 1)
+                    if today else None,
+                    "today_submission_order_jobs_s": round(lpt(today, w), 1) if today else None,
                     "projected_wall_s": round(m_lpt + serial_s, 1),
                     "speedup_vs_1": round((total + len(walls) * overhead_s + serial_s)
                                           / (m_lpt + serial_s), 2)})
@@ -257,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tiny", default="200,800", help="tiny-task batch sizes")
     ap.add_argument("--project", default="1,2,16,64,128,256")
     ap.add_argument("--baseline", type=Path, default=BASELINE)
+    ap.add_argument("--idle", type=float, default=20.0,
+                    help="seconds the idle workers' own CPU use is measured for")
     ap.add_argument("--keep", type=Path, help="keep the run directories here")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--work-tree", action="store_true",
@@ -280,6 +286,10 @@ def main(argv: list[str] | None = None) -> int:
                 addr = cl.start()
                 print(f"load {load()}: cluster of {n} worker(s) at {addr}", flush=True)
                 row: dict[str, Any] = {"workers": n}
+                c0, t0 = cl.worker_cpu(), time.perf_counter()
+                time.sleep(args.idle)
+                row["idle_cpu_per_worker"] = round((cl.worker_cpu() - c0)
+                                                   / (n * (time.perf_counter() - t0)), 4)
                 row["tiny"] = tiny_tasks(cl, [int(x) for x in args.tiny.split(",")])
                 print(f"  tiny tasks: {row['tiny']}", flush=True)
                 c0, s0 = cl.worker_cpu(), cl.scheduler_cpu()
@@ -289,6 +299,9 @@ def main(argv: list[str] | None = None) -> int:
                 row["run"]["scheduler_cpu_s"] = round(cl.scheduler_cpu() - s0, 2)
                 row["run"]["efficiency"] = round(row["run"]["job_wall_sum_s"]
                                                  / (n * row["run"]["elapsed_s"]), 3)
+                row["run"]["worker_cpu_net_s"] = round(  # the idle workers' ticking aside
+                    row["run"]["worker_cpu_s"]
+                    - row["idle_cpu_per_worker"] * n * row["run"]["elapsed_s"], 2)
                 print(f"  run: {row['run']}", flush=True)
                 row["resume"] = reproduce(tables_, d, ["--scheduler", addr, "--resume"])
                 row["resume"]["rerun"] = row["resume"]["runs"] - row["run"]["runs"]
@@ -305,8 +318,13 @@ def main(argv: list[str] | None = None) -> int:
             "from_workers": a["workers"], "to_workers": b["workers"],
             "wall": round(a["run"]["elapsed_s"] / b["run"]["elapsed_s"], 2),
             "worker_cpu_ratio": round(b["run"]["worker_cpu_s"] / a["run"]["worker_cpu_s"], 3),
+            "worker_cpu_net_ratio": round(b["run"]["worker_cpu_net_s"]
+                                          / a["run"]["worker_cpu_net_s"], 3),
             "cpu_per_elapsed": [round(c["run"]["worker_cpu_s"] / c["run"]["elapsed_s"], 2)
                                 for c in (a, b)]}
+        # if each worker had a core of its own: the work split n ways, its growth counted
+        res["speedup"]["one_core_each_estimate"] = round(
+            b["workers"] / a["workers"] / res["speedup"]["worker_cpu_net_ratio"], 2)
         print(f"speed-up: {res['speedup']}")
     walls, ordered, found = baseline_jobs(args.baseline)
     res["report_phase"] = report_phase(found)

@@ -98,6 +98,8 @@ def test_projection_amdahl_terms() -> None:
     assert p1000["lpt_jobs_s"] == pytest.approx(60.01, abs=0.01)  # the longest job binds
     assert p64["lower_bound_jobs_s"] <= p64["lpt_jobs_s"] <= p1["lpt_jobs_s"]
     assert p1000["projected_wall_s"] == pytest.approx(65.0, abs=0.1)
+    late = cl.project(walls, [1.0] * 600 + [60.0], 0.0, 0.0, [64])[0]  # longest job last
+    assert late["today_submission_order_jobs_s"] > late["today_lpt_jobs_s"] == 60.0
 
 
 def test_cpu_timer_changes_no_number() -> None:
