@@ -35,8 +35,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import psutil
-
 HERE = Path(__file__).resolve().parent
 ENV = dict(os.environ)  # the subprocesses' environment (PYTHONPATH of the snapshot)
 BASELINE = Path("/work/shared/baselines/full-75b39e5/results.jsonl")
@@ -47,8 +45,10 @@ def load() -> list[float]:
     return [round(x, 2) for x in os.getloadavg()]
 
 
-def _tree_cpu(proc: psutil.Process) -> float:
+def _tree_cpu(pid: int) -> float:
     """User + system CPU seconds of a process and its live children."""
+    import psutil  # with dask.distributed (the 'dist' extra), which needs it
+    proc = psutil.Process(pid)
     total = 0.0
     for p in [proc, *proc.children(recursive=True)]:
         try:
@@ -93,10 +93,10 @@ class Cluster:
         return self.address
 
     def worker_cpu(self) -> float:
-        return sum(_tree_cpu(psutil.Process(p.pid)) for p in self.procs[1:])
+        return sum(_tree_cpu(p.pid) for p in self.procs[1:])
 
     def scheduler_cpu(self) -> float:
-        return _tree_cpu(psutil.Process(self.procs[0].pid))
+        return _tree_cpu(self.procs[0].pid)
 
     def stop(self) -> None:
         for p in reversed(self.procs):
