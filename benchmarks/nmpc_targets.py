@@ -312,7 +312,9 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
         out["speedup_vs_dompc"] = None
         print("\ndo-mpc is not importable: install the optional extra `peers`")
     out["refused"] = refused
-    issue23(out, gn, acados_why)
+    jp = {label: np.array([r["J_p"] for r in rs[skip:]]) for (label, mode), rs in rows.items()
+          if mode == "compiled"}
+    issue23(out, gn, acados_why, jp)
     out["compiles_per_weight_sweep"], out["weight_sweep"] = weight_sweep(
         lambda **o: PlannerSpec("sweep", "nmpc", with_horizon(derive(
             form, variant, "nmpc", solver="rti", nfz_substeps=1, **o), n).options),
@@ -373,10 +375,25 @@ def _pair(out: dict[str, Any], a: str, b: str) -> dict[str, Any] | None:
             f"{a}_failures": ma["failures"], f"{b}_failures": mb["failures"]}
 
 
-def issue23(out: dict[str, Any], gn: list[Any] | str, acados_why: str | None) -> None:
+def paired(jp: dict[str, np.ndarray], a: str, b: str) -> dict[str, float] | None:
+    """Decision by decision on the same inputs: the shares where a's exact J_p is below /
+    above b's (by more than 1e-6·(1 + J_p)), and both medians (the means are dominated by
+    a few decisions of J_p in the hundreds)."""
+    if a not in jp or b not in jp:
+        return None
+    x, y = jp[a], jp[b]
+    tol = 1e-6 * (1.0 + np.abs(y))
+    return {"lower_share": float(np.mean(x < y - tol)), "higher_share": float(np.mean(x > y + tol)),
+            f"{a}_median_J_p": float(np.median(x)), f"{b}_median_J_p": float(np.median(y)),
+            "decisions": int(len(x))}
+
+
+def issue23(out: dict[str, Any], gn: list[Any] | str, acados_why: str | None,
+            jp: dict[str, np.ndarray] | None = None) -> None:
     """The issue-23 fields: ``ratio_vs_acados_rti`` (our default RTI's per-step time over
-    acados RTI's, same OCP, same inputs; with both mean J_p), ``acados_sqp_vs_fatrop``,
-    ``gn_vs_exact_rti``; where a side is missing, why."""
+    acados RTI's, same OCP, same inputs; with both mean J_p and the paired comparison),
+    ``acados_sqp_vs_fatrop``, ``gn_vs_exact_rti``; where a side is missing, why."""
+    jp = jp or {}
     r = _pair(out, DEFAULT_RTI[0], "acados-rti")
     if r is None:
         out["ratio_vs_acados_rti"] = None
@@ -390,15 +407,20 @@ def issue23(out: dict[str, Any], gn: list[Any] | str, acados_why: str | None) ->
             "ours": r[f"{DEFAULT_RTI[0]}_mean_J_p"], "acados": r["acados-rti_mean_J_p"],
             "ours_over_acados": r["J_p_ratio"], "within_1_percent": r["J_p_ratio"] <= 1.01,
             "ours_failures": r[f"{DEFAULT_RTI[0]}_failures"],
-            "acados_failures": r["acados-rti_failures"]}
+            "acados_failures": r["acados-rti_failures"],
+            "paired": paired(jp, DEFAULT_RTI[0], "acados-rti")}
     out["acados_sqp_vs_fatrop"] = _pair(out, "acados-sqp", "fatrop") or (
         acados_why or out["refused"].get("acados-sqp", "acados-sqp was not built"))
+    if isinstance(out["acados_sqp_vs_fatrop"], dict):
+        out["acados_sqp_vs_fatrop"]["paired"] = paired(jp, "acados-sqp", "fatrop")
     if isinstance(gn, str):
         out["gn_vs_exact_rti"] = gn
     else:
         out["gn_vs_exact_rti"] = _pair(out, "rti-gn", "rti-exact") or (
             "not available: " + "; ".join(out["refused"].get(k, f"{k} not built")
                                           for k in ("rti-gn", "rti-exact")))
+        if isinstance(out["gn_vs_exact_rti"], dict):
+            out["gn_vs_exact_rti"]["paired"] = paired(jp, "rti-gn", "rti-exact")
 
 
 def weight_sweep(spec_of: Callable[..., PlannerSpec], cost: Any, build: Callable[..., Any],
