@@ -196,3 +196,13 @@ def test_a_solve_below_its_lower_bound_is_counted(tmp_path) -> None:
                                    "mode": "cold", "planner": "P",
                                    "rows": [{"instance": 0, "cost": 0.4, "time_ms": 1.0}]}])
                             )["below_lower_bound"].sum()) == 1
+
+
+def test_no_solver_at_the_share_names_the_closest() -> None:
+    from mpctrack.experiments.compare_report import fastest_lines
+
+    lines = fastest_lines(_frame(), 1.0)  # X fails twice, G misses 1e-6: at 100 % ...
+    assert "- **gap ≤ 1e-6** on ≥ 100 % of the instances: fastest **E**" in lines[2]
+    lines = fastest_lines(_frame()[lambda d: d["planner"].isin(["G", "X"])], 0.95)
+    assert lines[1] == ("- **gap ≤ 1 %** on ≥ 95 % of the instances: no solver (the most: "
+                        "G, on 88 %).")

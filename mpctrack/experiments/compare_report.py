@@ -313,7 +313,12 @@ def _fastest(sub: Any, share: float) -> list[str]:
     for acc, name in ((WITHIN, "gap ≤ 1 %"), (EXACT, "gap ≤ 1e-6")):
         ranked = fastest_at(sub, acc, share)
         if not ranked:
-            out.append(f"- **{name}** on ≥ {100 * share:g} % of the instances: no solver.")
+            top = max(fastest_at(sub, acc, 0.0), key=lambda r: (r["reach"], -r["time_sgm_ms"]),
+                      default=None)
+            best = "" if top is None else (f" (the most: {top['solver']}, on "
+                                           f"{100 * top['reach']:.0f} %)")
+            out.append(f"- **{name}** on ≥ {100 * share:g} % of the instances: no "
+                       f"solver{best}.")
             continue
         b = winners[acc] = ranked[0]
         text = (f"- **{name}** on ≥ {100 * share:g} % of the instances: fastest "
