@@ -206,3 +206,6 @@ def test_no_solver_at_the_share_names_the_closest() -> None:
     lines = fastest_lines(_frame()[lambda d: d["planner"].isin(["G", "X"])], 0.95)
     assert lines[1] == ("- **gap ≤ 1 %** on ≥ 95 % of the instances: no solver (the most: "
                         "G, on 88 %).")
+    lines = fastest_lines(_frame()[lambda d: (d["planner"] == "G") & (d["instance"] != 6)],
+                          0.95)
+    assert lines[2].endswith("no solver (none on any instance).")  # G off the optimum

@@ -315,8 +315,8 @@ def _fastest(sub: Any, share: float) -> list[str]:
         if not ranked:
             top = max(fastest_at(sub, acc, 0.0), key=lambda r: (r["reach"], -r["time_sgm_ms"]),
                       default=None)
-            best = "" if top is None else (f" (the most: {top['solver']}, on "
-                                           f"{100 * top['reach']:.0f} %)")
+            best = (" (none on any instance)" if top is None or top["reach"] == 0 else
+                    f" (the most: {top['solver']}, on {100 * top['reach']:.0f} %)")
             out.append(f"- **{name}** on ≥ {100 * share:g} % of the instances: no "
                        f"solver{best}.")
             continue
