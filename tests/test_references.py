@@ -174,3 +174,42 @@ def test_fov_bound_below_every_plan(sets: dict[str, Path], form: str) -> None:
         res = lower_bound(bp, best, tol=1e-3, max_boxes=2000)
         assert res.lb <= best + 1e-9
     assert worst >= -1e-9 and positive > 0
+
+
+class _StubNLP:
+    """Answers every start with the same banks (to test what the multistart accepts)."""
+
+    def __init__(self, ev: Evaluator, answer: np.ndarray, ok: bool = True) -> None:
+        from types import SimpleNamespace
+
+        self.ac, self.answer, self.ok = ev.ac, answer, ok
+        self.predictor = SimpleNamespace(targets=None)
+        self.stored = None
+
+    def prepare(self, obs: object) -> object:
+        from types import SimpleNamespace
+
+        return SimpleNamespace(state=None)
+
+    def rollout(self, state: object, u: np.ndarray) -> tuple[None, None]:
+        return None, None
+
+    def solve(self, step: object) -> tuple[bool, np.ndarray, dict, None]:
+        return self.ok, self.answer.copy(), {}, None
+
+
+def test_multistart_checks_the_answers(sets: dict[str, Path]) -> None:
+    """A bank past ±φmax by IPOPT's bound relaxation (1e-8) is flown clipped and counted,
+    at the clipped plan's exact J_p; a larger excess, a NaN or a failed solve is not."""
+    from mpctrack.experiments.references import _multistart
+
+    iset = load_set(sets["nonflat"])
+    ev = Evaluator(iset)
+    bmax, n = ev.ac.bank_max, iset.horizon
+    edge = np.full(n, bmax * (1 + 1e-8))
+    got = _multistart(_StubNLP(ev, edge), iset, ev, 0, [], 2)
+    assert got is not None and np.all(got[1] == bmax)
+    assert got[0] == pytest.approx(ev.cost_of_banks(0, np.full(n, bmax))[0], abs=1e-12)
+    assert _multistart(_StubNLP(ev, np.full(n, bmax + 1e-3)), iset, ev, 0, [], 2) is None
+    assert _multistart(_StubNLP(ev, np.full(n, np.nan)), iset, ev, 0, [], 2) is None
+    assert _multistart(_StubNLP(ev, np.zeros(n), ok=False), iset, ev, 0, [], 2) is None

@@ -40,6 +40,7 @@ from mpctrack.interfaces import Context
 from mpctrack.planners.search import astar_search, bank_values, reach_heuristic
 
 CERTIFY_TOL = 0.01  # "certified": the bounds meet within 1 % (of max(|ref|, shift))
+BANK_TOL = 1e-6  # rad: an NLP bank beyond ±φmax by more than this is a wrong answer
 
 
 # ------------------------------------------------------------------ exact costs
@@ -181,9 +182,12 @@ def _multistart(nlp: Any, iset: InstanceSet, ev: Any, i: int, seeds: list[np.nda
         except Exception:  # noqa: BLE001 - a failed start is just not counted
             continue
         u = np.asarray(u, float).reshape(-1)
+        # IPOPT may overstep its bounds by its bound_relax_factor (1e-8): what the model
+        # flies is the clipped command; a larger excess is a wrong answer
         if (not ok or len(u) != iset.horizon or not np.all(np.isfinite(u))
-                or np.any(np.abs(u) > bmax * (1 + 1e-9))):
+                or np.any(np.abs(u) > bmax + BANK_TOL)):
             continue
+        u = np.clip(u, -bmax, bmax)
         j, st = ev.cost_of_banks(i, u)
         if ev.violation(st[:, :2]) > 0 or not np.isfinite(j):
             continue
