@@ -30,8 +30,8 @@ class UsageError(Exception):
         super().__init__(f"{ARGS}: {field}: {reason}")
         self.field, self.reason = field, reason
 
-    def __reduce__(self) -> tuple[Any, tuple[str, str]]:  # picklable across workers
-        return type(self), (self.field, self.reason)
+    def __reduce__(self) -> tuple[Any, tuple[str, str], dict[str, Any]]:  # across workers
+        return type(self), (self.field, self.reason), dict(self.__dict__)
 
 
 def overridden(form: Any, changes: dict[str, Any]) -> Any:
@@ -146,6 +146,9 @@ def build_parser() -> Parser:
     from mpctrack.compare_cli import add_parsers
 
     add_parsers(add)  # instances, compare (issue 14)
+    from mpctrack import peers_cli
+
+    peers_cli.add_parser(add)  # peers install acados (issue 23 item 5)
     return p
 
 
@@ -270,8 +273,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     text, failures = run_tables(names, args.quick, args.out, _executor(args), args.workers,
                                 args.scheduler, args.resume, figures=not args.no_figures,
                                 seeds=args.seeds)
-    print(text)
-    print(f"report: {Path(args.out) / 'report.md'}", file=sys.stderr)
+    from mpctrack.reproduce.runner import end_summary
+
+    print(end_summary(text, args.out))  # the report's path and its summary, not the report
     return 1 if failures else 0
 
 
@@ -421,7 +425,7 @@ def _load_plugins(refs: Sequence[str]) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from mpctrack import compare_cli
+    from mpctrack import compare_cli, peers_cli
 
     try:
         args = build_parser().parse_args(argv)
@@ -430,7 +434,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         "reproduce": cmd_reproduce, "plot": cmd_plot,
                         "schema": cmd_schema, "thesis": cmd_thesis,
                         "instances": compare_cli.cmd_instances,
-                        "compare": compare_cli.cmd_compare}[args.command]
+                        "compare": compare_cli.cmd_compare,
+                        "peers": peers_cli.cmd_peers}[args.command]
         return handler(args)
     except (FormulationError, UsageError) as err:
         print(f"mpctrack: error: {err}", file=sys.stderr)

@@ -260,3 +260,34 @@ def test_a_false_equilibrium_claim_is_a_failure(monkeypatch: pytest.MonkeyPatch)
     row = by_solver(solve_game(problem(PENNIES, -PENNIES), ["lemke-howson"]))["lemke-howson"]
     assert row["status"] == "not-equilibrium" and row["failed"]
     assert row["regret"] == 2.0 and "regret 2 > 1e-06" in row["error"]
+
+
+class _Durations:
+    """What derive_games reads of a table's samples: the runs' durations."""
+
+    def __init__(self, durations: list[float]) -> None:
+        self.d = durations
+
+    def __iter__(self):
+        return iter([("row", "col")])
+
+    def values(self, key, metric):
+        return self.d
+
+
+def test_the_ch6_tables_carry_the_games_section_full_and_leave_it_out_quick(monkeypatch):
+    from mpctrack.reproduce import game_solvers
+
+    derive = game_solvers.derive_games("ch6-high", 60.0)
+    assert "Left out of quick runs" in derive(_Durations([60.0, 60.0]))
+    monkeypatch.setattr(game_solvers, "section", lambda f, quick: f"SECTION {f} {quick}")
+    assert derive(_Durations([450.0])) == "SECTION ch6-high False"
+    from mpctrack.reproduce.spec import Samples, tables
+
+    spec = tables()["table-6.2"]
+    records = [{"formulation": c.formulation, "planner": c.planner, "seed": seed,
+                "duration_s": 60.0, "statuses": {},
+                "metrics": {**{m: 0.5 + 0.01 * seed for m in spec.metrics},
+                            "duration_s": 60.0}}
+               for c in spec.cells.values() for seed in range(3)]
+    assert "Left out of quick runs" in spec.derive(Samples(spec, records))

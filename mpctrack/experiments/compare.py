@@ -57,7 +57,7 @@ from mpctrack.problem import registry
 from mpctrack.problem.config import FormulationError, option, to_plain
 
 ARGS = "<command line>"
-PEERS = ("do-mpc", "rockit")
+PEERS = ("do-mpc", "rockit", "acados")
 STATE = ("stored", "nfz_slot_ids", "occ_slot_ids", "y", "last")  # receding-horizon memory
 
 

@@ -236,8 +236,12 @@ MODULES = {"do-mpc": ("do_mpc", "do-mpc"), "rockit": ("rockit", "rockit-meco")}
 
 def unavailable(name: str) -> str | None:
     """Why the peer ``name`` cannot run here (None: it can)."""
+    if name == "acados":  # its own cache, not an import (mpctrack peers install acados)
+        from mpctrack.experiments.acados_env import unavailable as acados_unavailable
+
+        return acados_unavailable()
     if name not in MODULES:
-        return f"{name} is not posed in this version (do-mpc and rockit are)"
+        return f"{name} is not posed in this version (do-mpc, rockit and acados are)"
     module, package = MODULES[name]
     try:  # a fixed name, looked up without importing anything user-given
         found = sys.modules.get(module, True) is not None and \
@@ -254,6 +258,10 @@ def make_peer(name: str, iset: Any, ctx: Any, over: dict[str, Any]) -> Any:
     why = unavailable(name)
     if why:
         raise FormulationError(ARGS, "--planners", why)
+    if name == "acados":
+        from mpctrack.experiments.acados_peer import make_acados_peer
+
+        return make_acados_peer(iset, ctx, over)
     return (DoMPCPeer if name == "do-mpc" else RockitPeer)(iset, ctx, over)
 
 

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mpctrack.reproduce.game_solvers import derive_games
 from mpctrack.reproduce.spec import Cell, Samples, TableSpec, register_table
 from mpctrack.reproduce.stats import Verdict, paired_verdict, weakest
 
@@ -150,10 +151,13 @@ def _single_table(name: str, title: str, ref: str, formulation: str, row: str,
     checks = [_above_random(r, c) for r in rows for c in GAME_RULES] + \
         [_best(r, best, GAME_RULES) for r in rows] + list(extra_checks)
 
+    games = derive_games(formulation, QUICK["quick_duration"])
+
     def derive(samples: Samples) -> str:
         lines = [f"- {ranking(samples, r, columns if r == row else SINGLE_COLUMNS)}"
                  for r in rows]
-        return "\n".join([*lines, fallback_shares(spec, samples.statuses)])
+        return "\n".join([*lines, fallback_shares(spec, samples.statuses), "",
+                          games(samples)])
 
     spec = TableSpec(
         name=name, title=title, thesis_ref=ref, metrics=METRICS, rows=rows,

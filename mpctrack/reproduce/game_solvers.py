@@ -88,12 +88,16 @@ def section(formulation: str, quick: bool) -> str:
 
 
 def derive_games(formulation: str, quick_duration: float | None) -> Callable[[Any], str]:
-    """A ``TableSpec.derive`` piece: the section, quick when the table's runs were quick
-    (every run lasted ``quick_duration``)."""
+    """A ``TableSpec.derive`` piece: the section over every shipped game of ``formulation``,
+    or, when the table's runs were quick (every run lasted ``quick_duration``), one line
+    saying it was left out (the quick main job's CPU budget)."""
     def derive(samples: Any) -> str:
         durations = {d for key in samples for d in samples.values(key, "duration_s") if d == d}
-        quick = quick_duration is not None and durations == {quick_duration}
-        return section(formulation, quick)
+        if quick_duration is not None and durations == {quick_duration}:
+            return ("### Solvers on identical games\n\nLeft out of quick runs (about a "
+                    "minute of CPU per table): the full `mpctrack reproduce` runs it, and "
+                    f"`mpctrack compare instances/games-{formulation}.nash` alone.\n")
+        return section(formulation, False)
     return derive
 
 
