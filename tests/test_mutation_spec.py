@@ -198,9 +198,9 @@ def test_deterministic_quick_runs_shorter_than_the_full_run_decide_nothing() -> 
 
     sym, text = line(True, quick_duration=100.0, duration=600.0)
     assert sym == "–" and text.startswith("- – quick run: too short to decide (100 s runs")
-    assert "600 s" in text and text.endswith("no verdict: a above b (Δ +0.2)")
+    assert "at 600 s is the answer" in text and text.endswith("no verdict: a above b (Δ +0.2)")
     sym, text = line(True, quick_duration=100.0)
-    assert sym == "–" and "the formulations' own duration" in text and "600" not in text
+    assert sym == "–" and "at the formulations' own duration is the answer" in text
     for quick, kw in ((False, dict(quick_duration=100.0, duration=600.0)),
                       (True, dict(quick_duration=600.0, duration=600.0)),
                       (True, dict(duration=600.0))):
