@@ -335,9 +335,10 @@ def run_sweep(
         records.extend({**have[keys[j]], "key": keys[j]} for j in jobs if keys[j] in have)
         jobs = [j for j in jobs if keys[j] not in have]
     failures: list[tuple[Job, str]] = []
+    order = {job_key(j): i for i, j in enumerate(jobs)}
     bar = Progress(len(jobs), enabled=progress)
     try:
-        for job, out in execute(jobs, executor, workers, scheduler):
+        for job, out in execute(longest_first(jobs), executor, workers, scheduler):
             if isinstance(out, Exception):
                 failures.append((job, msg := str(out)))
                 bar.update(False, f"(failed: {job.planner} seed {job.seed}: {msg})")
@@ -350,4 +351,23 @@ def run_sweep(
             bar.update(True)
     finally:
         bar.close()
+    records.sort(key=lambda r: order.get(r.get("key", ""), -1))  # the jobs' order, any executor
     return records, failures
+
+
+def simulated_seconds(job: Job) -> float:
+    """How long ``job`` flies (its ``duration``, else its formulation's), 0 if unknown."""
+    if job.duration is not None:
+        return float(job.duration)
+    try:
+        return float(load_cached(job.formulation).sim.duration)
+    except Exception:  # noqa: BLE001 - a bad formulation fails in its own job, not here
+        return 0.0
+
+
+def longest_first(jobs: Sequence[Job]) -> list[Job]:
+    """``jobs`` by simulated duration, longest first (stable): the hour-long missions start
+    before the short ones, so no worker idles at the end of a sweep waiting for one of
+    them. The order only changes when each job runs; every job carries its own seed, so no
+    number moves, and :func:`run_sweep` returns the records in the jobs' own order."""
+    return sorted(jobs, key=lambda j: -simulated_seconds(j))
