@@ -35,7 +35,8 @@ from mpctrack.problem.registry import register_planner
 if TYPE_CHECKING:
     from mpctrack.interfaces import Context
 
-COUNTERS = ("solver_failures", "fallbacks", "safety_overrides")
+COUNTERS = ("solver_failures", "fallbacks", "safety_overrides", "answer_violations",
+            "cost_term_negative")  # summed over the team members (as sim/loop.py sums them)
 
 
 class TeamMember(Protocol):
