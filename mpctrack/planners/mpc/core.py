@@ -66,6 +66,7 @@ from mpctrack.costs.thesis import (
 )
 from mpctrack.dynamics.xp import CASADI
 from mpctrack.interfaces import Decision, Observation
+from mpctrack.planners.mpc import adaptive
 from mpctrack.planners.mpc.buffered import Buffered
 from mpctrack.planners.mpc.checks import Answer, check_answer
 from mpctrack.planners.mpc.codegen import compiled_functions
@@ -148,6 +149,13 @@ class MPCProblem:
         if self.slack:
             weights["w_s"] = opts.nfz_slack
         weights.update({f"depth:{k}": float(w) for k, w in enumerate(self.weights)})
+        self.adaptive_fov = opts.fov_smooth_moving_m > 0
+        self.fov_delta = opts.fov_smooth_m  # δ of the smooth J_f at the last decision
+        self.fov_switch = adaptive.FovDeltaSwitch(opts.fov_smooth_m, opts.fov_smooth_moving_m,
+                                         opts.fov_smooth_speed, opts.fov_smooth_band)
+        if self.adaptive_fov:
+            adaptive.check_adaptive_options(opts, self.cost_opt.w_f)
+            weights[adaptive.FOV_DELTA] = opts.fov_smooth_m  # last: no other weight's index moves
         self.weight_names = list(weights)
         self.weight_values = np.array(list(weights.values()), float)
         self.nfz_slot_ids: list[int | None] = [None] * self.Kn
@@ -158,6 +166,10 @@ class MPCProblem:
                                             occ_radii=np.zeros(0))
         self._roll, self._sub = (Buffered(f) for f in self._rollout_functions())
         self._linstep: Buffered | None = None  # built on first use (checks, RTI)
+
+    def set_weight(self, name: str, value: float) -> None:
+        """Change one parameter of :attr:`weight_names` for the next solves (no recompile)."""
+        self.weight_values[self.weight_names.index(name)] = value
 
     # ------------------------------------------------------------ symbolic pieces
     def n_params(self) -> int:
@@ -212,7 +224,12 @@ class MPCProblem:
         if delta > 0 and o.w_f > 0:  # J_f smoothed by δ (option fov_smooth_m)
             j = uav_stage_cost(x, y, psi, tx, ty, self.nfz_only, self.cost_no_fov, self.pan,
                                CASADI, w)
-            j = j + w["w_f"] * fov_cost(x, y, psi, tx, ty, self.pan, o.fov_form, CASADI, delta)
+            if adaptive.FOV_DELTA in w:  # δ a parameter of the NLP (option fov_smooth_moving_m)
+                jf = adaptive.smooth_fov_cost(x, y, psi, tx, ty, self.pan, o.fov_form,
+                                              w[adaptive.FOV_DELTA])
+            else:
+                jf = fov_cost(x, y, psi, tx, ty, self.pan, o.fov_form, CASADI, delta)
+            j = j + w["w_f"] * jf
         else:
             j = uav_stage_cost(x, y, psi, tx, ty, self.nfz_only, o, self.pan, CASADI, w)
         origin = np.zeros((1, 2))
@@ -404,6 +421,9 @@ class MPCProblem:
         paths = [resample_path(self.times, t, xy) for t, xy in partners] if o.w_ov > 0 else []
         stage = self.fallback.stage_fn(targets, near, paths)
         nfz, active, occ, counts = self.select(state, targets)
+        if self.adaptive_fov:  # δ from the last observed target speed (adaptive.py)
+            self.fov_delta = self.fov_switch(obs.target_speed)
+            self.set_weight(adaptive.FOV_DELTA, self.fov_delta)
         step = Step(obs.t, state, targets, stage, self.params(targets, nfz, occ, paths), nfz,
                     active, occ, paths, counts)
         if self.stored is not None:
@@ -449,6 +469,8 @@ class MPCProblem:
             info = {"status": f"exception:{type(err).__name__}", "iterations": 0,
                     "error": msg[-1][:300] if msg else "", "answer_violations": 0}
         solve_ms = (time.perf_counter() - t0) * 1e3
+        if self.adaptive_fov:
+            info["fov_smooth_m"] = self.fov_delta
         info = {**info, **step.counts, "init": step.init, "solve_ms": solve_ms,
                 "prepare_ms": prepare_ms,
                 "solver_failures": int(not ok), "fallbacks": int(not ok)}

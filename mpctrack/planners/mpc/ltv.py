@@ -149,6 +149,11 @@ class LTVMPC(MPCProblem):
             if lib is not None:
                 (self.dyn, self.sub, self.quad), self.compiled = lib, True
 
+    def set_weight(self, name: str, value: float) -> None:
+        """:meth:`MPCProblem.set_weight`, and the weight input of the mapped stage terms."""
+        super().set_weight(name, value)
+        self._w_in = np.tile(self.weight_values[:self.n_weights(), None], (1, self.N))
+
     # -------------------------------------------------------------------- pattern
     def _build_pattern(self) -> None:
         N, m, Kn = self.N, self.m, self.Kn

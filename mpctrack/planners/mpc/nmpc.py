@@ -475,6 +475,9 @@ def _nmpc(ctx: Context, opts: NMPCOptions) -> NMPC:
                                             "NFZ slacks (measured); use qrqp or nfz_slack = 0")
     if opts.hessian == "gauss-newton" and opts.solver not in ("sqpmethod", "rti"):
         raise ConfigValueError("hessian", "gauss-newton is a Hessian of sqpmethod and rti")
+    if opts.hessian == "gauss-newton" and opts.fov_smooth_moving_m > 0:
+        raise ConfigValueError("fov_smooth_moving_m", "the Gauss-Newton residuals take a "
+                                                      "constant δ; use hessian = exact")
     condensed = opts.transcription == "single-shooting"
     if condensed and opts.solver == "fatrop":
         raise ConfigValueError("transcription", "fatrop needs the stage structure of "

@@ -27,6 +27,20 @@ class MPCOptions(SearchOptions):
         "flipping as the UAV passes over it (converged solvers stall on that flip; the "
         "reported cost is always the exact J_p); 0: the exact J_f",
         ge=0, default=0.0)
+    fov_smooth_moving_m: float = option(
+        "δ of the smooth J_f while the target is seen moving, m: the planner chooses δ from "
+        "the last observed target speed, fov_smooth_m below fov_smooth_speed and this one "
+        "above (hysteresis fov_smooth_band); δ is then a parameter of the compiled NLP "
+        "(needs weights_as_params and fov_smooth_m > 0), so switching never recompiles; 0: "
+        "off, δ = fov_smooth_m always",
+        ge=0, default=0.0)
+    fov_smooth_speed: float = option(
+        "observed target speed above which δ = fov_smooth_moving_m, m/s", gt=0, default=2.5)
+    fov_smooth_band: float = option(
+        "hysteresis of the δ switch, m/s: back to fov_smooth_m only once the observed speed "
+        "drops below fov_smooth_speed − band (a noisy speed near the threshold does not "
+        "flip δ every decision)",
+        ge=0, default=0.5)
     nfz_margin: float = option(
         "hard constraint d_i ≥ R_i + margin at the constraint points, m", ge=0, default=5.0)
     nfz_substeps: int = option(
