@@ -57,3 +57,4 @@ def test_bad_labels_say_what_is_wrong(label: str, reason: str) -> None:
     with pytest.raises(FormulationError) as err:
         parse_label(label)
     assert err.value.field == "--planners" and err.value.reason == reason
+    assert err.value.file == "<command line>" or err.value.file.startswith("<")

@@ -222,7 +222,50 @@ def test_the_fastest_at_accuracy_lines_by_hand(df: pd.DataFrame) -> None:
         "equal on 0 of 1, time ratio 0.6×, p –), for gap ≤ 1 % on 0 % (vs 100 %), gap ≤ 1e-6 "
         "on 0 % (vs 100 %), gap sgm 0.5 (vs 0); paired gap ≈ better on 0, worse on 1, equal on "
         "0 of 1, p –."]
-    # at the default share of 95 % no solver of S reaches either accuracy
+    # at the default share of 95 % no solver of S reaches either accuracy; the closest is
+    # named (at 1 %: P and Q tie at 50 %, Q the faster; at 1e-6 only Q reaches it, on 50 %)
     assert fastest_lines(df)[1:3] == [
-        "- **gap ≤ 1 %** on ≥ 95 % of the instances: no solver.",
-        "- **gap ≤ 1e-6** on ≥ 95 % of the instances: no solver."]
+        "- **gap ≤ 1 %** on ≥ 95 % of the instances: no solver (the most: Q, on 50 %).",
+        "- **gap ≤ 1e-6** on ≥ 95 % of the instances: no solver (the most: Q, on 50 %)."]
+
+
+def test_every_field_of_a_gap_row_and_the_other_references() -> None:
+    """A row carries the instance's sequence, step and the planner's own cost; the
+    reference may come from the multistart NLP or from references.py's best plan (named by
+    its method); an instance without a reference row is measured against the solvers."""
+    lines = [{"set_key": "k", "set": "S", "cost_variant": "c", "mode": "ref", "planner": "ref",
+              "rows": [{"instance": 0, "enum": 5.0, "enum_b": 3, "multistart": 4.0},
+                       {"instance": 1, "enum": 5.0, "enum_b": 3, "ref": 2.0,
+                        "ref_method": "bnb-centre"},
+                       {"instance": 2, "enum": 5.0, "enum_b": 3, "ref": 2.5}]},
+             {"set_key": "k", "set": "S", "cost_variant": "c", "mode": "cold", "planner": "P",
+              "rows": [{"instance": i, "cost": 4.5, "sequence": 7, "step": i, "time_ms": 1.0,
+                        "planner_cost": 4.25} for i in range(4)]}]
+    d = pd.DataFrame(gaps(lines)).set_index("instance")
+    assert list(d["ref_source"]) == ["multistart-nlp", "bnb-centre", "ref", "P"]
+    assert list(d["ref"]) == [4.0, 2.0, 2.5, 4.5]
+    assert list(d["sequence"]) == [7] * 4 and list(d["step"]) == [0, 1, 2, 3]
+    assert list(d["planner_cost"]) == [4.25] * 4
+    assert d.loc[3, "gap"] == 0.0 and pd.isna(d.loc[3, "ref_certified"])
+    assert pd.isna(d.loc[3, "ref_proven_b"]) and not d.loc[3, "ref_proven"]
+    # a reference tie between candidates keeps the first one listed (enumeration)
+    lines[0]["rows"][0]["enum"] = 4.0  # = the multistart NLP's
+    assert gaps(lines)[0]["ref_source"] == "enum(b=3)"
+    # a gap of exactly 1 % is within 1 %: J_ref 0, J 0.01, gap 0.01/(0 + 1)
+    lines = [{**lines[0], "rows": [{"instance": 0, "enum": 0.0, "enum_b": 3}]},
+             {**lines[1], "rows": [{"instance": 0, "cost": 0.01, "time_ms": 1.0}]}]
+    d = pd.DataFrame(gaps(lines))
+    assert d["gap"].iloc[0] == 0.01
+    assert summary(d)["within_1pct"].iloc[0] == 1.0
+    lines[1]["rows"][0]["failure"] = False
+    assert fastest_lines(d, share=1.0)[1].startswith("- **gap ≤ 1 %** on ≥ 100 % of the "
+                                                      "instances: fastest **P** (reaches it "
+                                                      "on 100 %")
+
+
+def test_a_tiny_sgm_is_kept_and_a_rounding_one_is_zero() -> None:
+    from mpctrack.experiments.compare_stats import sgm
+
+    assert sgm([1e-11], 0.01) == pytest.approx(1e-11, rel=1e-3)  # above 1e-12·shift
+    assert sgm([0.0, 0.0], 0.01) == 0.0
+    assert math.isnan(sgm([], 0.01))
