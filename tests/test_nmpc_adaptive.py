@@ -81,8 +81,8 @@ def test_parameter_plan_equals_constant_plan():
         assert FOV_DELTA not in ref.weight_names
         a, b = pl.plan(_obs(t, v)), ref.plan(_obs(t, v))
         assert a.info["status"] == b.info["status"] == "Solve_Succeeded"
-        assert a.bank == pytest.approx(b.bank, abs=1e-7)
-        np.testing.assert_allclose(a.path, b.path, atol=1e-5)
+        assert a.bank == b.bank and a.info["cost"] == b.info["cost"]  # bit for bit
+        np.testing.assert_array_equal(a.path, b.path)
     bank60 = _planner(compile=False, solver="ipopt").plan(_obs(0.0, 0.0)).bank
     assert abs(bank60 - a.bank) > 1e-4  # δ changes the answer: the parameter is live
 
