@@ -58,3 +58,9 @@ def test_bad_labels_say_what_is_wrong(label: str, reason: str) -> None:
         parse_label(label)
     assert err.value.field == "--planners" and err.value.reason == reason
     assert err.value.file == "<command line>" or err.value.file.startswith("<")
+
+
+def test_certify_defaults_and_its_inclusive_bound() -> None:
+    assert certify(0.5, 0.5 - 0.015) is False  # default shift 1: room 0.01
+    assert certify(0.5, 0.5 - 0.015, shift=2.0) is True  # room 0.02
+    assert certify(0.5, 0.25, tol=0.25) is True  # ref − lb = 0.25 = 0.25·max(0.5, 1), exact
