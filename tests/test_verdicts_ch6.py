@@ -236,7 +236,8 @@ def test_ranking_and_fallback_shares_by_hand() -> None:
     assert lines[2] == ("- Nash fallback share (game decisions with no pure equilibrium "
                         "found, played as the least-regret profile): low density / Nash: 25% "
                         f"of 16; {VARIANT} / Nash: 25% of 8")
-    assert len(lines) == 3
+    # then (after a blank line) the "solvers on identical games" section, if any
+    assert len(lines) == 3 or lines[3] == ""
 
 
 def test_a_ranking_step_reversed_on_the_common_seeds_is_marked() -> None:
@@ -254,8 +255,10 @@ def test_a_ranking_step_reversed_on_the_common_seeds_is_marked() -> None:
 
 def test_no_nash_plays_no_fallback_line() -> None:
     spec = tables()["table-6.1"]
-    text = spec.derive(vs.samples(spec, vs.shifted(VIS, {})))
-    assert text.splitlines()[-1].startswith("- Ranking, ")
+    lines = spec.derive(vs.samples(spec, vs.shifted(VIS, {}))).splitlines()
+    assert [x[:10] for x in lines[:2]] == ["- Ranking,"] * 2
+    assert not any(x.startswith("- Nash fallback share") for x in lines)
+    assert len(lines) == 2 or lines[2] == ""
 
 
 def test_a_ranking_on_too_few_seeds_is_by_means_only() -> None:
