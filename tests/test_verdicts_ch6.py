@@ -18,6 +18,15 @@ from mpctrack.reproduce.spec import Samples, tables
 from mpctrack.reproduce.stats import HOLDS, REVERSED, UNCLEAR, Verdict
 
 VIS, LOSS = "visibility_ratio", "vis_loss_s"
+
+
+@pytest.fixture(autouse=True)
+def _no_game_solving(monkeypatch):
+    """The derived section ends with the game solvers on the shipped games (reproduce/
+    game_solvers.py, tested on its own): stubbed here, the ranking lines are the subject."""
+    from mpctrack.reproduce import game_solvers
+
+    monkeypatch.setattr(game_solvers, "section", lambda formulation, quick: "### games")
 VARIANT = "tall buildings, committed evader"
 RULES = ("Nash", "Minimax", "Utility max")
 RANDOM = "Random (test case)"
@@ -236,8 +245,7 @@ def test_ranking_and_fallback_shares_by_hand() -> None:
     assert lines[2] == ("- Nash fallback share (game decisions with no pure equilibrium "
                         "found, played as the least-regret profile): low density / Nash: 25% "
                         f"of 16; {VARIANT} / Nash: 25% of 8")
-    # then (after a blank line) the "solvers on identical games" section, if any
-    assert len(lines) == 3 or lines[3] == ""
+    assert lines[3:] == ["", "### games"]  # then the solvers on identical games
 
 
 def test_a_ranking_step_reversed_on_the_common_seeds_is_marked() -> None:
@@ -258,7 +266,7 @@ def test_no_nash_plays_no_fallback_line() -> None:
     lines = spec.derive(vs.samples(spec, vs.shifted(VIS, {}))).splitlines()
     assert [x[:10] for x in lines[:2]] == ["- Ranking,"] * 2
     assert not any(x.startswith("- Nash fallback share") for x in lines)
-    assert len(lines) == 2 or lines[2] == ""
+    assert lines[2:] == ["", "", "### games"]  # an empty fallback line, then the games
 
 
 def test_a_ranking_on_too_few_seeds_is_by_means_only() -> None:
