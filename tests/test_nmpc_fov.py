@@ -93,8 +93,8 @@ def test_converged_nmpc_in_the_10hz_loop_reaches_kkt_on_every_step():
     assert o.solver in ("fatrop", "ipopt") and o.fov_smooth_m > 0
     runs = {}
     for delta in (o.fov_smooth_m, 0.0):
-        s = PlannerSpec(spec.name, spec.kind, dataclasses.replace(o, fov_smooth_m=delta,
-                                                                  compile=False))
+        s = PlannerSpec(spec.name, spec.kind, dataclasses.replace(
+            o, fov_smooth_m=delta, fov_smooth_moving_m=0.0, compile=False))  # δ fixed here
         res = simulate(form, s, seed=0, duration=40.0)
         runs[delta] = (res.metrics["solver_failures"], np.nanmedian(res.log.decision_iter))
     assert runs[o.fov_smooth_m][0] == 0 and runs[o.fov_smooth_m][1] <= o.max_iter / 4
