@@ -47,11 +47,16 @@ from typing import Any
 
 import numpy as np
 
-from mpctrack.costs.thesis import depth_weights, uav_stage_cost
 from mpctrack.experiments.instances import InstanceSet, find_sets, load_set
-from mpctrack.experiments.references import _enumerate, reference, zero_cost_share  # noqa: F401
+from mpctrack.experiments.references import (  # noqa: F401 - _enumerate: tests import it here
+    Evaluator,
+    FrozenPredictor,
+    _enumerate,
+    reference,
+    zero_cost_share,
+)
+from mpctrack.experiments.references import context as _context
 from mpctrack.experiments.sweep import execute_calls
-from mpctrack.interfaces import Context
 from mpctrack.planners.search import SearchOptions
 from mpctrack.problem import registry
 from mpctrack.problem.config import FormulationError, option, to_plain
@@ -79,18 +84,10 @@ class CompareOptions:
     best_share: float = option("share of instances a solver must reach an accuracy on to be "
                                "named the fastest at it (the report only)", gt=0, le=1,
                                default=0.95)
-
-
-class FrozenPredictor:
-    """Returns the instance's frozen prediction (the same for every solver)."""
-
-    def __init__(self) -> None:
-        self.targets = np.zeros((0, 2))
-
-    def predict(self, obs: Any, times: np.ndarray) -> np.ndarray:
-        if len(times) != len(self.targets):
-            raise ValueError("horizon differs from the instance's prediction")
-        return self.targets.copy()
+    bound_boxes: int = option("box evaluations of the branch-and-bound lower bound per "
+                              "instance (experiments/bounds.py)", ge=1, default=100000)
+    bound_tol: float = option("the lower bound stops when ref − lb ≤ bound_tol·max(|ref|, "
+                              "gap_shift): 'certified'", gt=0, default=0.01)
 
 
 # ------------------------------------------------------------------- the solvers
@@ -109,14 +106,6 @@ def parse_label(label: str) -> tuple[str, dict[str, Any]]:
         except json.JSONDecodeError:
             over[k] = v
     return m.group(1), over
-
-
-def _context(iset: InstanceSet) -> Context:
-    from mpctrack.sim.build import aircraft_of, cameras_of
-
-    form = iset.formulation
-    return Context(form, form.world, aircraft_of(form), cameras_of(form),
-                   np.random.default_rng(0), (0,))
 
 
 def make_solver(iset: InstanceSet, label: str) -> Any:
@@ -236,46 +225,6 @@ def _restore(p: Any, snap: dict[str, Any]) -> None:
         setattr(p, a, copy.deepcopy(v))
 
 
-class Evaluator:
-    """Exact J_p (eq. 5.7, 5.11) and NFZ violation of a path, from the instance data alone."""
-
-    def __init__(self, iset: InstanceSet) -> None:
-        self.iset, self.cost = iset, iset.cost
-        self.scene = iset.scene()
-        self.weights = depth_weights(iset.horizon, iset.cost.alpha)
-        cam = iset.formulation.uavs[0].camera
-        self.pan = 0.0 if cam.kind == "poor-sideways" else cam.pan
-
-    def near(self, i: int) -> Any:
-        """The obstacles that can contribute at instance ``i`` (exact: Scene.near)."""
-        from mpctrack.sim.build import aircraft_of
-
-        iset, c = self.iset, self.cost
-        reach = aircraft_of(iset.formulation)[0].speed * iset.step_s * iset.horizon
-        r_cr = self.scene.nfz_margin if c.r_cr is None else c.r_cr
-        return self.scene.near(iset.arrays["state"][i][:2], reach, iset.arrays["targets"][i],
-                               r_cr, c.r_sh, c.c1)
-
-    def stage(self, i: int) -> Any:
-        tg, scene = self.iset.arrays["targets"][i], self.near(i)
-
-        def f(states: np.ndarray, d: Any) -> np.ndarray:
-            return uav_stage_cost(states[..., 0], states[..., 1], states[..., 2], tg[d, 0],
-                                  tg[d, 1], scene, self.cost, self.pan)
-        return f
-
-    def cost_of(self, i: int, path: np.ndarray, psi: np.ndarray | None = None) -> float:
-        st = np.zeros((len(path), 3))
-        st[:, :2] = path
-        if psi is not None:
-            st[:, 2] = psi
-        return float(self.stage(i)(st, np.arange(len(path))) @ self.weights)
-
-    def violation(self, path: np.ndarray) -> float:
-        clear = self.iset.formulation.world.nfz_clearance(np.asarray(path, float))
-        return float(max(0.0, -float(np.min(clear)))) if np.size(clear) else 0.0
-
-
 def _solve_once(solver: Any, obs: Any, ev: Evaluator, i: int) -> tuple[dict[str, Any], float]:
     t0 = time.perf_counter()
     try:
@@ -340,13 +289,17 @@ class Task:
     def key(self, set_key: str) -> str:
         """What identifies the task's result for ``resume``: the set, the solver, the mode
         and only the options that change that result."""
-        used = (("enum_budget", "astar_b_max", "astar_expansions", "multistart")
-                if self.mode == "ref" else ("repeats",))
+        used = (("enum_budget", "astar_b_max", "astar_expansions", "multistart",
+                 "bound_boxes", "bound_tol", "gap_shift") if self.mode == "ref" else
+                ("repeats",))
         ident = [set_key, self.label, self.mode, {k: getattr(self.opts, k) for k in used}]
+        if self.mode == "ref":
+            ident.append(REFERENCE_VERSION)  # references with a lower bound (issue 24.2)
         return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:20]
 
 
 REFERENCE = "<reference>"
+REFERENCE_VERSION = "ref+lb/1"  # a reference line of an older version is solved anew
 
 
 def run_task(task: Task) -> dict[str, Any]:
