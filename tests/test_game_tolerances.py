@@ -294,10 +294,6 @@ def test_zero_sum_form_just_inside_and_outside_rtol(seed: int, c: float, size: f
                                rtol) is None
 
 
-@pytest.mark.xfail(strict=True, reason="strategic.zero_sum_equivalent: for an additive B "
-                   "(the column player ignores the row) the least-squares factor is rounding "
-                   "noise, e.g. c = +1.7e-16 > 0, so the form is accepted and Z = A − v/c holds "
-                   "entries of 1e16; reject c <= rtol (or c·‖a‖ <= rtol·scale)")
 def test_an_additive_column_payoff_has_no_zero_sum_form() -> None:
     rng = np.random.default_rng(10)
     A3 = rng.normal(size=(3, 3))

@@ -63,7 +63,9 @@ def zero_sum_equivalent(A: np.ndarray, B: np.ndarray, rtol: float = 1e-9
             return None
     else:
         c = -float(np.sum(a * b)) / aa  # least-squares factor of b ≈ -c·a
-        if c <= 0 or float(np.abs(b + c * a).max()) > rtol * scale:
+        # c·‖a‖ within rounding of 0: B is additive (its column player ignores the row), and a
+        # factor that is rounding noise (+1.7e-16) would give entries of 1e16 in A − v/c
+        if c * np.sqrt(aa) <= rtol * scale or float(np.abs(b + c * a).max()) > rtol * scale:
             return None
     v = (B + c * A).mean(axis=0)
     return A - v[None, :] / c, c
