@@ -22,13 +22,13 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from mpctrack.experiments.instances import load_npz
 from mpctrack.games.payoffs import evader_matrix, pursuer_matrix, zero_sum_factor
 from mpctrack.planners.board import BoardOptions, BoardPlanner
 from mpctrack.problem import registry
@@ -308,23 +308,10 @@ def _read_manifest(path: Path) -> dict[str, Any]:
 
 def _read_arrays(path: Path) -> dict[str, np.ndarray]:
     file = str(path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {}
-            for name in z.files:
-                if name not in SCHEMA:
-                    raise FormulationError(file, name, "unknown array")
-                try:
-                    arrays[name] = z[name]
-                except ValueError:  # an object array: refused, never unpickled
-                    raise FormulationError(file, name, "object arrays are not allowed "
-                                                       "(data only)") from None
-    except FormulationError:
-        raise
-    except FileNotFoundError:
-        raise FormulationError(file, "<file>", "no such file") from None
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
-        raise FormulationError(file, "<file>", f"not an .npz archive of arrays ({err})") from None
+    arrays = load_npz(path)
+    for name in arrays:
+        if name not in SCHEMA:
+            raise FormulationError(file, name, "unknown array")
     dims: dict[str, int] = {}
     for name, (kind, shape) in SCHEMA.items():
         if name not in arrays:

@@ -289,13 +289,14 @@ def _read_manifest(path: Path) -> dict[str, Any]:
     return data
 
 
-def _read_arrays(path: Path, horizon: int) -> dict[str, np.ndarray]:
+def load_npz(path: Path) -> dict[str, np.ndarray]:
+    """Every array of the ``.npz`` file ``path``, as data only: object arrays are refused,
+    never unpickled; a missing or unreadable file is one :class:`FormulationError` line."""
     file = str(path)
     try:
         with np.load(path, allow_pickle=False) as z:
-            names = list(z.files)
             arrays = {}
-            for name in names:
+            for name in z.files:
                 try:
                     arrays[name] = z[name]
                 except ValueError:  # an object array: refused, never unpickled
@@ -307,6 +308,13 @@ def _read_arrays(path: Path, horizon: int) -> dict[str, np.ndarray]:
         raise FormulationError(file, "<file>", "no such file") from None
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
         raise FormulationError(file, "<file>", f"not an .npz archive of arrays ({err})") from None
+    return arrays
+
+
+def _read_arrays(path: Path, horizon: int) -> dict[str, np.ndarray]:
+    file = str(path)
+    arrays = load_npz(path)
+    names = list(arrays)
     for name in names:
         if name not in SCHEMA:
             raise FormulationError(file, name, "unknown array")
