@@ -8,12 +8,11 @@ module docstring cites. ``tests/test_docs.py`` fails when ``docs/thesis-map.md``
 
 from __future__ import annotations
 
-import importlib
-import inspect
-import pkgutil
+import ast
 import re
 from collections import defaultdict
 from dataclasses import dataclass
+from pathlib import Path
 
 import mpctrack
 
@@ -51,33 +50,36 @@ def _first_line(doc: str) -> str:
 
 
 def thesis_map() -> dict[str, list[Site]]:
-    """Equation number → the places whose docstrings cite it, in package order."""
+    """Equation number → the places whose docstrings cite it, in package order. The sources
+    are read with :mod:`ast`, never imported: nothing of the package runs to build the map."""
     found: dict[str, set[Site]] = defaultdict(set)
-    for info in pkgutil.walk_packages(mpctrack.__path__, "mpctrack."):
-        if info.name.endswith("__main__") or info.name == __name__:
+    root = Path(mpctrack.__file__).resolve().parent
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root.parent).with_suffix("")
+        name = ".".join(rel.parts).removesuffix(".__init__")
+        if name.endswith("__main__") or name == __name__:
             continue
-        mod = importlib.import_module(info.name)
-        doc = inspect.getdoc(mod) or ""
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        doc = ast.get_docstring(tree) or ""
         for eq in equations_in(doc):
-            found[eq].add(Site(info.name, _first_line(doc)))
-        for qual, obj in _members(mod):
-            d = inspect.getdoc(obj) or ""
-            for eq in equations_in(obj.__doc__ or ""):
-                found[eq].add(Site(f"{info.name}:{qual}", _first_line(d)))
+            found[eq].add(Site(name, _first_line(doc)))
+        for qual, node in _members(tree):
+            d = ast.get_docstring(node) or ""
+            for eq in equations_in(d):
+                found[eq].add(Site(f"{name}:{qual}", _first_line(d)))
     return {eq: sorted(found[eq]) for eq in sorted(found, key=_order)}
 
 
-def _members(mod: object) -> list[tuple[str, object]]:
-    out = []
-    for name, obj in vars(mod).items():
-        if getattr(obj, "__module__", None) != getattr(mod, "__name__", None):
-            continue
-        if inspect.isfunction(obj):
-            out.append((name, obj))
-        elif inspect.isclass(obj):
-            out.append((name, obj))
-            out += [(f"{name}.{m}", f) for m, f in vars(obj).items()
-                    if inspect.isfunction(f) and f.__doc__]
+def _members(tree: ast.Module) -> list[tuple[str, ast.AST]]:
+    """Top-level functions and classes of a module, and the classes' methods."""
+    out: list[tuple[str, ast.AST]] = []
+    defs = (ast.FunctionDef, ast.AsyncFunctionDef)
+    for node in tree.body:
+        if isinstance(node, defs):
+            out.append((node.name, node))
+        elif isinstance(node, ast.ClassDef):
+            out.append((node.name, node))
+            out += [(f"{node.name}.{m.name}", m) for m in node.body if isinstance(m, defs)]
     return out
 
 

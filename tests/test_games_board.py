@@ -345,7 +345,7 @@ def _check_run(res, form) -> None:
 @pytest.mark.parametrize("planner", SINGLE)
 def test_single_pursuer_planners_end_to_end(planner):
     form = mpctrack.load_formulation(find_formulation("ch6-high"))
-    res = mpctrack.simulate(form, planner, seed=1, duration=25.0)
+    res = mpctrack.simulate(form, form.default_spec(planner), seed=1, duration=25.0)
     _check_run(res, form)
     assert res.metrics["n_decisions"] == 125
     assert sum(res.statuses.values()) == 25  # one game decision per second

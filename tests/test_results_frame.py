@@ -27,7 +27,10 @@ def _rec(seed: int, duration: float, score: float, digest: str = "h1") -> dict:
 
 
 def test_load_is_always_a_dataframe(tmp_path):
-    empty = load(tmp_path / "nothing-here")
+    with pytest.raises(FileNotFoundError):  # a missing path is an error (issue 25 item 6)
+        load(tmp_path / "nothing-here")
+    (tmp_path / "results.jsonl").write_text("")
+    empty = load(tmp_path)
     assert isinstance(empty, pd.DataFrame) and len(empty) == 0
     assert {"formulation", "planner", "seed", "duration_s"} <= set(empty.columns)
     w = ResultsWriter(tmp_path)

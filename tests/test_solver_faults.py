@@ -253,7 +253,9 @@ def _check_faulted_run(kind: str, form, res, inj: Injector, mode: str) -> None:
         assert info.get("fallbacks", 0) >= 1, f"{what}: decision {d} no fallback: {info}"
         if "answer_violations" in info:  # the MPC core's answer check (issue 23)
             # a NaN "success" is a violated answer; a reported failure is not
-            assert info["answer_violations"] == int(mode == "nan"), f"{what}: {d}: {info}"
+            # (a team counts one per faulted member, as it counts their solver failures)
+            expect = info["solver_failures"] if mode == "nan" else 0
+            assert info["answer_violations"] == expect, f"{what}: {d}: {info}"
     for key in ("solver_failures", "fallbacks"):
         assert m[key] == sum(int(i.get(key, 0)) for i in inj.infos), (what, key)
     bank_max = max(u.bank_max for u in form.uavs)

@@ -11,7 +11,7 @@ from mpctrack import find_formulation, load_formulation, simulate
 
 def test_offroad_run_counts_close_passes_of_domes() -> None:
     form = load_formulation(find_formulation("ch5-offroad"))
-    res = simulate(form, "astar", seed=0, duration=120.0)
+    res = simulate(form, form.default_spec("astar"), seed=0, duration=120.0)
     log, m, world = res.log, res.metrics, res.formulation.world
     # independent reference: ground distance from the UAV to each dome's edge, by hand
     d = np.linalg.norm(log.uav[:, 0, None, :2] - world.domes.centers[None], axis=2)

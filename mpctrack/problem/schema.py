@@ -334,13 +334,18 @@ class Formulation:
             raise FormulationError(self.path, "planner", f"{name!r} is a planner kind with "
                                    f"{len(tuned)} variants in this formulation: "
                                    f"{', '.join(tuned)} (name one)")
+        return self.default_spec(name)
+
+    def default_spec(self, kind: str) -> PlannerSpec:
+        """The registered planner ``kind`` with its default options (none of this
+        formulation's variants), asked for by name."""
         entries = registry.planners()
-        if name not in entries:
+        if kind not in entries:
             known = ", ".join(sorted(set(self.planners) | set(entries)))
-            raise FormulationError(self.path, "planner", f"unknown planner {name!r} "
+            raise FormulationError(self.path, "planner", f"unknown planner {kind!r} "
                                                          f"(known: {known})")
-        return PlannerSpec(name, name, build(entries[name].options, {}, self.path,
-                                             f"planners.{name}"))
+        return PlannerSpec(kind, kind, build(entries[kind].options, {}, self.path,
+                                             f"planners.{kind}"))
 
     def to_dict(self) -> dict[str, Any]:
         """The formulation as TOML-shaped data (``extends`` already merged):
