@@ -320,10 +320,9 @@ class Formulation:
         return self.world_cfg.nfz_margin if m is None else m
 
     def planner_spec(self, name: str | None = None) -> PlannerSpec:
-        """The variant ``name`` (default: the formulation's planner); a registered kind of
-        which this formulation has exactly one variant resolves to that (tuned) variant, a
-        kind with several is an error naming them, and a kind with none runs with its
-        default options."""
+        """The variant ``name`` (default: the formulation's planner); a registered kind with
+        one variant here resolves to it, with several it is an error naming them, with none
+        it has its default options."""
         name = name or self.planner
         if name in self.planners:
             return self.planners[name]
@@ -337,8 +336,7 @@ class Formulation:
         return self.default_spec(name)
 
     def default_spec(self, kind: str) -> PlannerSpec:
-        """The registered planner ``kind`` with its default options (none of this
-        formulation's variants), asked for by name."""
+        """The registered planner ``kind`` with its default options, none of the variants."""
         entries = registry.planners()
         if kind not in entries:
             known = ", ".join(sorted(set(self.planners) | set(entries)))
