@@ -627,3 +627,21 @@ def long_mission(kind: str, duration: float, directory: str, samples: int = 24,
                                                    "n_decisions", "visibility_ratio",
                                                    "decision_ms_p95", "min_nfz_clearance_m")},
             "t_last": float(log.t[-1]), "p95_first": float(np.percentile(times[1:check], 95))}
+
+
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def load_benchmark(name: str) -> Any:
+    """The script ``benchmarks/<name>.py`` as a module (loaded once per process)."""
+    import importlib.util
+    import sys
+
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+

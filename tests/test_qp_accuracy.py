@@ -3,31 +3,15 @@ QPs with closed-form answers (issue 23 item 2)."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scenarios import load_benchmark
 
-BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
-
-
-def _load(name: str):
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
-
-qa = _load("qp_accuracy")
-qd = _load("qp_data")
+qa = load_benchmark("qp_accuracy")
+qd = load_benchmark("qp_data")
 
 
 def box_qp() -> dict:

@@ -3,35 +3,21 @@ against closed forms and brute force, and the smallest real curve end to end."""
 
 from __future__ import annotations
 
-import importlib.util
 import itertools
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scenarios import load_benchmark
 
 import mpctrack
 from mpctrack.sim.metrics import deterministic
 
-BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
-
-
-def _load(name: str):
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
-
-sc = _load("scaling")
-cl = _load("cluster")
+sc = load_benchmark("scaling")
+cl = load_benchmark("cluster")
 
 
 @settings(max_examples=40, deadline=None)

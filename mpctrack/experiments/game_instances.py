@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from mpctrack.experiments.instances import load_npz
+from mpctrack.experiments.instances import load_manifest, load_npz
 from mpctrack.games.payoffs import evader_matrix, pursuer_matrix, zero_sum_factor
 from mpctrack.planners.board import BoardOptions, BoardPlanner
 from mpctrack.problem import registry
@@ -279,14 +279,7 @@ def find_game_sets(paths: list[str | Path]) -> list[Path]:
 
 def _read_manifest(path: Path) -> dict[str, Any]:
     file = str(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise FormulationError(file, "<file>", "no such file (not a game set)") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise FormulationError(file, "<file>", f"not a JSON manifest ({err})") from None
-    if not isinstance(data, dict):
-        raise FormulationError(file, "<top level>", "expected a JSON object")
+    data = load_manifest(path, "a game set")
     if data.get("format") != FORMAT:
         raise FormulationError(file, "format", f"expected {FORMAT!r}, got "
                                                f"{data.get('format')!r}")

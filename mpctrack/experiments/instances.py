@@ -256,16 +256,24 @@ MANIFEST_TYPES: dict[str, type | tuple[type, ...]] = {
 }
 
 
-def _read_manifest(path: Path) -> dict[str, Any]:
+def load_manifest(path: Path, what: str = "an instance set") -> dict[str, Any]:
+    """A set's JSON manifest as a dict; a missing, unreadable or non-object file is one
+    :class:`FormulationError` line (``what`` the set is not, when the file is missing)."""
     file = str(path)
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise FormulationError(file, "<file>", "no such file (not an instance set)") from None
+        raise FormulationError(file, "<file>", f"no such file (not {what})") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise FormulationError(file, "<file>", f"not a JSON manifest ({err})") from None
     if not isinstance(data, dict):
         raise FormulationError(file, "<top level>", "expected a JSON object")
+    return data
+
+
+def _read_manifest(path: Path) -> dict[str, Any]:
+    file = str(path)
+    data = load_manifest(path)
     for key, typ in MANIFEST_TYPES.items():
         if key not in data:
             raise FormulationError(file, key, "missing")
