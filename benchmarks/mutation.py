@@ -171,6 +171,23 @@ TARGETS: dict[str, tuple[str, ...]] = {
     "mpctrack/experiments/compare_report.py": ("_label", "gaps", "summary", "profiles",
                                                "_set_line", "_fastest", "fastest_lines"),
     "mpctrack/experiments/compare_stats.py": ("sgm", "reach", "time_sgm", "fastest_at"),
+    # every NMPC / LTV-MPC answer checked before use: bounds, rate, defects, NFZ (issue 23)
+    "mpctrack/planners/mpc/checks.py": ("_linear_defect", "_bank_excess", "answer_excess",
+                                        "check_answer"),
+    # compare's proven lower bound: the search, its root box, the per-term bounds and the
+    # interval helpers (the enclosures of BoundProblem.bound / _linear_lb / _fov_lb are
+    # checked against brute force by tests/test_references.py, not scored here)
+    "mpctrack/experiments/bounds.py": ("_sinc", "_cos_range", "_prod_lo", "_prod_hi", "_sq_min",
+                                       "lower_bound", "BoundProblem.__init__",
+                                       "BoundProblem._term_lb", "BoundProblem._piece",
+                                       "BoundProblem._slope", "BoundProblem.banks_of"),
+    # the QP-accuracy benchmark's agreement decision and its choice of the default QP solver
+    "benchmarks/qp_accuracy.py": ("objective", "violation", "verdict", "summarise",
+                                  "choose_default"),
+    # the game-set loader and the readers it shares with the decision-point sets
+    "mpctrack/experiments/game_instances.py": ("is_game_set", "find_game_sets",
+                                               "_read_manifest", "_read_arrays", "load_games"),
+    "mpctrack/experiments/instances.py": ("load_manifest", "load_npz"),
 }
 
 # One mutmut run per area, each with the fast tests aimed at its functions (test files, or
@@ -216,6 +233,12 @@ AREAS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                  "mpctrack/experiments/compare_report.py", "mpctrack/experiments/compare_stats.py"),
                 ("tests/test_compare_handcomputed.py", "tests/test_compare_bounds.py",
                  "tests/test_compare_summary.py")),
+    # this round's new code, each with a small problem computed by hand
+    "mpc_checks": (("mpctrack/planners/mpc/checks.py",), ("tests/test_mut_checks.py",)),
+    "bounds": (("mpctrack/experiments/bounds.py",), ("tests/test_mut_bounds.py",)),
+    "qp_agreement": (("benchmarks/qp_accuracy.py",), ("tests/test_mut_qp.py",)),
+    "game_loader": (("mpctrack/experiments/game_instances.py",
+                     "mpctrack/experiments/instances.py"), ("tests/test_mut_game_loader.py",)),
 }
 
 # every test file any area runs (the default of --test-files, for reference)
@@ -243,10 +266,20 @@ def prepare(work: Path, src: Path, tests: Path, targets: dict[str, tuple[str, ..
     (work / "mpctrack" / "formulations" / "__init__.py").write_text("")
     shutil.copytree(tests, work / "tests", ignore=ignore)
     shutil.copy(src / "pyproject.toml", work / "pyproject.toml")
-    files = sorted(p.relative_to(work).as_posix() for p in (work / "mpctrack").rglob("*.py"))
+    dirs = ["mpctrack/"]
+    if any(t.startswith("benchmarks/") for t in targets):
+        # a benchmark script's functions: its directory's scripts (not the data) are copied
+        # and mutated in place; the tests load the script by path as the module
+        # ``benchmarks.<name>``, the name mutmut gives its mutants (tests/test_mut_qp.py)
+        (work / "benchmarks").mkdir()
+        for f in (src / "benchmarks").glob("*.py"):
+            shutil.copy(f, work / "benchmarks" / f.name)
+        dirs.append("benchmarks/")
+    files = sorted(p.relative_to(work).as_posix() for d in dirs
+                   for p in (work / d).rglob("*.py"))
     skip = [f for f in files if f not in targets]
     test_files = present(work, test_files)
-    cfg = ["[mutmut]", "paths_to_mutate = mpctrack/", "do_not_mutate ="]
+    cfg = ["[mutmut]", "paths_to_mutate ="] + [f"    {d}" for d in dirs] + ["do_not_mutate ="]
     cfg += [f"    {f}" for f in skip]
     cfg += ["tests_dir ="] + [f"    {t}" for t in test_files]
     (work / "setup.cfg").write_text("\n".join(cfg) + "\n")
@@ -273,7 +306,7 @@ STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests"
 def collect(work: Path, globs: list[str]) -> dict[str, tuple[str, str]]:
     """``{mutant name: (module file, status)}`` of the mutants matching ``globs``."""
     out = {}
-    for meta in (work / "mutants" / "mpctrack").rglob("*.py.meta"):
+    for meta in (work / "mutants").rglob("*.py.meta"):
         rel = meta.relative_to(work / "mutants").as_posix().removesuffix(".meta")
         data = json.loads(meta.read_text())
         for name, code in data["exit_code_by_key"].items():
