@@ -232,7 +232,7 @@ AREAS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "compare": (("mpctrack/experiments/compare.py", "mpctrack/experiments/references.py",
                  "mpctrack/experiments/compare_report.py", "mpctrack/experiments/compare_stats.py"),
                 ("tests/test_compare_handcomputed.py", "tests/test_compare_bounds.py",
-                 "tests/test_compare_summary.py")),
+                 "tests/test_compare_summary.py", "tests/test_mut_compare_report.py")),
     # this round's new code, each with a small problem computed by hand
     "mpc_checks": (("mpctrack/planners/mpc/checks.py",), ("tests/test_mut_checks.py",)),
     "bounds": (("mpctrack/experiments/bounds.py",), ("tests/test_mut_bounds.py",)),

@@ -32,13 +32,14 @@ class Problem:
     """What the checks read of an MPC problem (the protocol of checks.py)."""
 
     def __init__(self, rate: float | None = None, Kn: int = 0, soft: float = 0.0,
-                 tol: tuple[float, float, float] = (1e-6, 1e-6, 1e-6)) -> None:
+                 tol: tuple[float, float, float] = (1e-6, 1e-6, 1e-6), dT: float = DT
+                 ) -> None:
         self.ac = SimpleNamespace(bank_max=BANK_MAX)
         self.model = LinearModel()
         self.opts = SimpleNamespace(check_bound_tol=tol[0], check_defect_tol=tol[1],
                                     check_nfz_tol=tol[2], nfz_slack=soft, nfz_margin=1.0,
                                     compile=False)
-        self.N, self.m, self.Kn, self.dT, self.rate = N, M, Kn, DT, rate
+        self.N, self.m, self.Kn, self.dT, self.rate = N, M, Kn, dT, rate
         self._linstep = None
 
     def rollout(self, state: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -100,6 +101,10 @@ def test_non_finite_numbers_are_counted_in_every_returned_array() -> None:
     assert status == "violated:finite"
     # 4 non-finite numbers; nothing else measured (the 9.0 out of bounds is not looked at)
     assert ex == {"finite": 4.0, "bounds": 0.0, "dynamics": 0.0, "nfz": 0.0}
+    # a single non-finite number is a violation (the tolerance is 0)
+    one = Answer(u=np.array([0.0, np.inf, 0.0]))
+    assert check_answer(Problem(tol=(1.0, 1.0, 1.0)), step_of(X0), one) == (
+        "violated:finite", {"finite": 1.0, "bounds": 0.0, "dynamics": 0.0, "nfz": 0.0})
 
 
 def test_bank_bound_excess_and_its_tolerance_both_ways() -> None:
@@ -126,6 +131,10 @@ def test_bank_rate_excess_starts_from_the_measured_bank() -> None:
     assert ex["bounds"] == 0.25
     assert answer_excess(pb, step_of(state), Answer(u=np.array([0.25, 0.125, 0.0])))[
         "bounds"] == 0.0
+    # the limit is the rate times δT: 0.0625 rad/s over 2 s steps allows 0.125 per step
+    two = Problem(rate=0.0625, dT=2.0)
+    assert answer_excess(two, step_of(state), Answer(u=np.array([0.5, 0.5, 0.375])))[
+        "bounds"] == 0.125
     # without a rate limit the same banks are inside
     assert answer_excess(Problem(), step_of(state),
                          Answer(u=np.array([0.25, 0.0625, 0.4375])))["bounds"] == 0.0
@@ -144,6 +153,12 @@ def test_other_bank_sequences_slacks_and_the_initial_state_are_bounded_too() -> 
     states[0, 2] = -0.5  # X_0 is not the measured state: 0.5 rad off
     ex = answer_excess(pb, step_of(X0), Answer(u=u, states=states))
     assert ex["bounds"] == 0.5
+    # X_0 against a measured state off the origin (the difference, not the sum)
+    here = np.array([3.0, -2.0, 0.25, 0.125])
+    states = nodes(here, u)
+    assert answer_excess(pb, step_of(here), Answer(u=u, states=states))["bounds"] == 0.0
+    states[0, 1] = -1.5  # y 0.5 m off
+    assert answer_excess(pb, step_of(here), Answer(u=u, states=states))["bounds"] == 0.5
     # the largest of the bounds measures wins
     ex = answer_excess(pb, step_of(X0), Answer(u=np.array([0.625, 0.0, 0.0]), slack=slack))
     assert ex["bounds"] == 0.125
@@ -224,6 +239,14 @@ def test_nfz_excess_at_the_flown_nodes_after_x0(soft: float) -> None:
         assert ex["nfz"] == pytest.approx(2.0, abs=1e-12)
         # soft constraints and no slack returned: the check is skipped
         assert answer_excess(pb, step, Answer(u=u))["nfz"] == 0.0
+
+
+def test_nfz_distance_in_both_coordinates() -> None:
+    # flying along y = 2: the NFZ (5, 6), R = 10, is 4 m from the node (5, 2): 7 m short
+    here = np.array([0.0, 2.0, 0.0, 0.0])
+    ex = answer_excess(Problem(Kn=1), step_of(here, [[5.0], [6.0], [10.0]], [True]),
+                       Answer(u=np.zeros(3)))
+    assert ex["nfz"] == pytest.approx(7.0, abs=1e-12)
 
 
 def test_nfz_check_skipped_without_slots_in_use_and_zero_when_clear() -> None:
