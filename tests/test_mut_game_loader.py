@@ -113,10 +113,12 @@ def test_manifest_missing_or_not_an_object(tmp_path: Path) -> None:
     assert e.file == str(tmp_path / MANIFEST)
     (tmp_path / MANIFEST).write_text("[1, 2]")
     e = refused(tmp_path)
-    assert (e.field, e.reason) == ("<top level>", "expected a JSON object")
+    assert (e.file, e.field, e.reason) == (str(tmp_path / MANIFEST), "<top level>",
+                                           "expected a JSON object")
     (tmp_path / MANIFEST).write_text("{no json")
     e = refused(tmp_path)
     assert e.field == "<file>" and e.reason.startswith("not a JSON manifest (")
+    assert e.file == str(tmp_path / MANIFEST)
     (tmp_path / MANIFEST).write_bytes(b"\xff\xfe{")
     assert refused(tmp_path).reason.startswith("not a JSON manifest (")
 
@@ -182,7 +184,8 @@ def test_arrays_must_match_the_manifests_hash(good: Path) -> None:
                                            "arrays differ from the manifest's arrays_hash")
 
 
-@pytest.mark.parametrize("m, n, strategies", [(3, 3, 4), (3, 3, None), (2, 3, 2), (3, 2, 3)])
+@pytest.mark.parametrize("m, n, strategies", [(3, 3, 4), (3, 3, None), (2, 3, 2), (3, 2, 3),
+                                               (2, 3, 3)])
 def test_board_strategies_must_match_the_matrices(tmp_path: Path, m: int, n: int,
                                                   strategies: int | None) -> None:
     a = arrays()
@@ -206,7 +209,7 @@ def test_npz_reader_refuses_missing_broken_and_object_arrays(tmp_path: Path) -> 
     bad.write_text("not a zip")
     with pytest.raises(FormulationError) as err:
         load_npz(bad)
-    assert err.value.field == "<file>"
+    assert err.value.field == "<file>" and err.value.file == str(bad)
     assert err.value.reason.startswith("not an .npz archive of arrays (")
     obj = tmp_path / "obj.npz"
     np.savez(obj, good=np.zeros(2), bad=np.array([{"x": 1}], dtype=object))
