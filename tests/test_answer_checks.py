@@ -37,6 +37,9 @@ from mpctrack.sim.loop import _streams, make_planners
 DATA = Path(__file__).parent / "data" / "qrqp_rti_flight_w3.npz"
 SAFE = [-300.0, 0.0, 0.0, 0.0]  # far from both NFZs: every path solves it
 INTO_NFZ = [40.0, 0.0, 0.0, 0.0]  # heading at the NFZ (150, 0), R 50: straight enters it
+# RTI's one QP step is infeasible at INTO_NFZ with hard NFZ constraints (a counted failure of
+# its own, tests/test_rti_step.py); 40 m further back it is feasible and straight still enters
+INTO_NFZ_RTI = [0.0, 0.0, 0.0, 0.0]
 TARGET = [0.0, -80.0]
 
 PATHS = {
@@ -126,7 +129,7 @@ FAULTS = [  # (path, check, NLP edit, OSQP edit, faulted state)
     *[(p, "bounds", _nlp_banks_out, _ltv_banks_out, SAFE) for p in PATHS],
     *[(p, "dynamics", _nlp_states_off, None, SAFE)
       for p in ("ipopt", "sqpmethod", "fatrop", "rti")],
-    ("rti-condensed", "nfz", _nlp_straight, None, INTO_NFZ),
+    ("rti-condensed", "nfz", _nlp_straight, None, INTO_NFZ_RTI),
     ("ltv-osqp", "nfz", None, _ltv_straight, INTO_NFZ),
 ]
 
@@ -266,7 +269,7 @@ def test_qrqp_closed_loop_violations_are_counted(flight_planner, monkeypatch):
     monkeypatch.setattr(loop, "make_planners", spy)
     res = simulate(form, PlannerSpec("nmpc-wind", "nmpc", o), seed=0, duration=30.0)
     bad = [i for i in infos if i["status"].startswith("violated")]
-    assert len(bad) > 10, len(bad)
+    assert len(bad) >= 5, len(bad)  # 7 with RTI's full step (more than 10 with the old line search)
     assert {i["status"] for i in bad} == {"violated:bounds"}
     assert {i["solver_status"] for i in bad} <= {"Solve_Succeeded", "Maximum_Iterations_Exceeded"}
     assert res.metrics["solver_failures"] == sum(i["solver_failures"] for i in infos)

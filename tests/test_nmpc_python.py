@@ -51,10 +51,10 @@ class _Plain:
         return self.f.stats()
 
 
-@pytest.mark.parametrize("o", [dict(solver="rti", nfz_slack=50.0), dict(solver="ipopt"),
-                               dict(solver="rti", qpsol="qpoases",
+@pytest.mark.parametrize("o", [dict(solver="sqpmethod", nfz_slack=50.0), dict(solver="ipopt"),
+                               dict(solver="sqpmethod", qpsol="qpoases",
                                     transcription="single-shooting"),
-                               dict(solver="rti", step_s=1.0)])
+                               dict(solver="ipopt", step_s=1.0)])  # RTI: test_rti_step.py
 def test_buffered_calls_equal_the_plain_casadi_calls(form, o):
     """Solver and rollouts through their FunctionBuffers plan as the plain calls do, bit for
     bit, along a closed loop (warm starts, shifted multipliers with step_s = 1 s at 1 s

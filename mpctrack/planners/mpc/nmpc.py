@@ -26,9 +26,9 @@ one small dense QP (:meth:`NMPC._build_condensed`).
 Solvers (option ``solver``, one planner): ``ipopt``; ``sqpmethod`` with a QP solver
 (``qpsol``: ``piqp`` by default, ``qrqp``, ``osqp``, ``hpipm``, ``proxqp``, ``highs``, and
 the dense active-set ``daqp``, ``qpoases``);
-``fatrop`` (structure detected); ``rti`` — real-time iteration, one SQP step per decision
-from the shifted solution. Refused, measured (tests/test_nmpc_qp.py): hpipm with NFZ slacks
-or condensed, DAQP with NFZ slacks in multiple shooting, fatrop condensed.
+``fatrop`` (structure detected); ``rti`` — real-time iteration, one full SQP step from the
+shifted solution (:mod:`.rti`). Refused, measured (tests/test_nmpc_qp.py): hpipm with NFZ
+slacks or condensed, DAQP with NFZ slacks in multiple shooting, fatrop condensed.
 
 The NLP is one SX graph; with ``compile`` (default on where a C compiler is found) the
 solver evaluates C generated from it (:mod:`mpctrack.planners.mpc.codegen`, cached on disk
@@ -53,21 +53,20 @@ from mpctrack.planners.mpc.buffered import Buffered
 from mpctrack.planners.mpc.checks import Answer
 from mpctrack.planners.mpc.codegen import compiled_nlpsol
 from mpctrack.planners.mpc.core import MPCOptions, MPCProblem, Step, Stored
+from mpctrack.planners.mpc.rti import RealTimeIteration
 from mpctrack.problem.config import ConfigValueError, option
 from mpctrack.problem.registry import register_planner
 
 if TYPE_CHECKING:
     from mpctrack.interfaces import Context
 
-RTI_OK = ("Solve_Succeeded", "Maximum_Iterations_Exceeded")
-
-
 @dataclass(frozen=True)
 class NMPCOptions(MPCOptions):
     """Options of ``nmpc``: which CasADi solver optimises the NLP."""
 
     solver: Literal["ipopt", "sqpmethod", "fatrop", "rti"] = option(
-        "ipopt | sqpmethod | fatrop | rti (one SQP step per decision)", default="ipopt")
+        "ipopt | sqpmethod | fatrop | rti (real-time iteration: one full SQP step per "
+        "decision, mpctrack.planners.mpc.rti)", default="ipopt")
     qpsol: Literal["piqp", "qrqp", "osqp", "hpipm", "daqp", "qpoases", "proxqp", "highs"] = option(
         "QP solver of sqpmethod and rti, CasADi's conic plugins: piqp (default: interior "
         "point, sparse; measured the fastest plugin with no answer failing the checks on "
@@ -149,11 +148,18 @@ class NMPC(MPCProblem):
         nlp, self.lay = self._build_nlp()
         self._nlp = nlp
         plugin, sopts = self._plugin(opts)[0], self._solver_opts(opts)
-        lib = compiled_nlpsol("nmpc", plugin, nlp, sopts) if opts.compile else None
-        # called through its FunctionBuffer: numpy in and out, no DM objects per decision
-        self.solver = Buffered(lib if lib is not None else
-                               casadi.nlpsol("nmpc", plugin, nlp, sopts))
-        self.compiled = lib is not None
+        if opts.solver == "rti":  # one full SQP step: a compiled QP step (rti.py)
+            self.solver: Any = RealTimeIteration(
+                nlp, opts.qpsol, sopts["qpsol_options"], hess=sopts.get("hess_lag"),
+                convexify=opts.convexify, eig_iter=sopts.get("max_iter_eig", 0),
+                compile=opts.compile)
+            self.compiled = self.solver.compiled
+        else:
+            lib = compiled_nlpsol("nmpc", plugin, nlp, sopts) if opts.compile else None
+            # called through its FunctionBuffer: numpy in and out, no DM objects per decision
+            self.solver = Buffered(lib if lib is not None else
+                                   casadi.nlpsol("nmpc", plugin, nlp, sopts))
+            self.compiled = lib is not None
         self.build_s = time.perf_counter() - t0
         self.lbx, self.ubx = self._bounds()
         self.lbg, self.ubg = self.constraint_bounds()  # constant per planner
@@ -434,10 +440,7 @@ class NMPC(MPCProblem):
         w = np.asarray(sol["x"], float).ravel()
         status = str(st.get("return_status", st.get("success")))
         iters = int(st.get("iter_count", -1))
-        if self.opts.solver == "rti":  # one SQP step by design; 0 steps is a failure
-            ok = status == "Solve_Succeeded" or (status == RTI_OK[1] and iters >= 1)
-        else:
-            ok = bool(st.get("success", False))
+        ok = bool(st.get("success", False))  # RTI: its one QP's (rti.py)
         if self.opts.solver == "fatrop":  # fatrop reports an integer code
             status = "Solve_Succeeded" if ok else f"fatrop_{status}"
         states, u = self.unpack(w)

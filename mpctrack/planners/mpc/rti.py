@@ -1,0 +1,146 @@
+"""The real-time iteration (Diehl et al. 2005) as one compiled QP step, not an NLP solver.
+
+One RTI step at the guess w̄ (the shifted plan or a seed, multipliers λ̄ shifted with it) is
+the SQP step with a full step length:
+
+    min_d  ½ dᵀ H d + ∇f(w̄)ᵀ d
+    s.t.   lbg − g(w̄) ≤ ∇g(w̄)ᵀ d ≤ ubg − g(w̄),   lbx − w̄ ≤ d ≤ ubx − w̄,
+
+w = w̄ + d, the new multipliers the QP's. H is the Hessian of the Lagrangian f + λ̄ᵀg of the
+NLP (eq. 5.11 with the model and NFZ constraints), made positive definite by CasADi's
+``convexify`` (``eigen-reflect`` by default, margin 1e-7: the same as sqpmethod's), or the
+generalised Gauss-Newton Hessian of the cost's residuals (:mod:`mpctrack.costs.residuals`,
+``hessian = "gauss-newton"``). The NLP's Jacobians, gradient, Hessian and its
+convexification are one generated C function (:mod:`.codegen`), the QP one ``conic`` call,
+each through a ``FunctionBuffer``: the step of CasADi's ``sqpmethod`` with ``max_iter = 1``
+and ``max_iter_ls = 0`` (to 1e-12, tests/test_rti_step.py), without its second evaluation of
+derivatives at the new point, its line search and its bookkeeping (acados' SQP_RTI is the
+same full step).
+
+:class:`RealTimeIteration` is called like an ``nlpsol`` Function (``x0, p, lbx, ubx, lbg,
+ubg, lam_x0, lam_g0`` → ``x, f, g, lam_x, lam_g``) and has its ``stats()`` (status,
+iterations, timings), so the planner's solve path, its checks and its tests are the same for
+every solver.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import casadi
+import numpy as np
+
+from mpctrack.planners.mpc.codegen import compiled_functions
+
+CONVEXIFY_MARGIN = 1e-7  # sqpmethod's default convexify_margin
+SQPMETHOD_EIG_ITER = 50  # sqpmethod's default max_iter_eig
+
+
+class _Buffer:
+    """A CasADi Function evaluated on numpy arrays of its inputs' and outputs' nonzeros
+    (sparse inputs and outputs too), registered once with ``Function.buffer()``."""
+
+    def __init__(self, f: casadi.Function) -> None:
+        self.f = f
+        self.buf, self._eval = f.buffer()
+        self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+        self.res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+        for i, a in enumerate(self.args):
+            if a.size:
+                self.buf.set_arg(i, memoryview(a))
+        for i, r in enumerate(self.res):
+            if r.size:
+                self.buf.set_res(i, memoryview(r))
+
+    def __call__(self) -> None:
+        self._eval()
+        if self.buf.ret():
+            raise RuntimeError(f"{self.f.name()}: evaluation failed (flag {self.buf.ret()})")
+
+
+class RealTimeIteration:
+    """One full SQP step per call on ``nlp`` (SX ``x, p, f, g``), module docstring.
+
+    ``hess`` is None for the exact Lagrangian Hessian convexified with ``convexify``
+    (strategy) and ``eig_iter`` (0: sqpmethod's 50), or a Function ``(x, p, lam_f, lam_g)
+    → H`` (the Gauss-Newton Hessian, used as it is). ``qpsol``/``qp_opts`` as sqpmethod's
+    ``qpsol``/``qpsol_options``."""
+
+    def __init__(self, nlp: dict[str, Any], qpsol: str, qp_opts: dict[str, Any], *,
+                 hess: casadi.Function | None = None, convexify: str = "eigen-reflect",
+                 eig_iter: int = 0, compile: bool = True) -> None:
+        x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
+        self.nx, self.ng = x.shape[0], g.shape[0]
+        lam = casadi.SX.sym("lam_g", self.ng)
+        grad, jac = casadi.gradient(f, x), casadi.jacobian(g, x)
+        if hess is None:
+            h_sx = casadi.hessian(f + casadi.dot(lam, g), x)[0]
+        else:
+            h_sx = hess(x, p, 1.0, lam)
+        derivs = casadi.Function("rti_derivs", [x, p, lam], [h_sx, grad, jac, g, f])
+        X, P, LAM = (casadi.MX.sym(n, s.shape[0]) for n, s in (("x", x), ("p", p),
+                                                              ("lam_g", lam)))
+        H, G, A, g0, f0 = derivs(X, P, LAM)
+        if hess is None:
+            H = casadi.convexify(H, {"strategy": convexify, "margin": CONVEXIFY_MARGIN,
+                                     "max_iter_eig": eig_iter or SQPMETHOD_EIG_ITER})
+        self.h_sp, self.a_sp = H.sparsity(), A.sparsity()
+        qp_data = casadi.Function("rti_qp_data", [X, P, LAM], [H, G, A, g0, f0],
+                                  ["x", "p", "lam_g"], ["h", "g", "a", "g0", "f0"])
+        fg = casadi.Function("rti_fg", [x, p], [f, g], ["x", "p"], ["f", "g"])
+        lib = compiled_functions("nlp_rti", [qp_data, fg]) if compile else None
+        self.compiled = lib is not None
+        qp_data, fg = lib if lib is not None else (qp_data, fg)
+        self._data, self._fg = _Buffer(qp_data), _Buffer(fg)
+        self.qp = casadi.conic("rti_qp", qpsol, {"h": self.h_sp, "a": self.a_sp}, qp_opts)
+        self._qp = _Buffer(self.qp)
+        self._qp_in = {self.qp.name_in(i): a for i, a in enumerate(self._qp.args)}
+        self._qp_out = {self.qp.name_out(i): r for i, r in enumerate(self._qp.res)}
+        self._stats: dict[str, Any] = {}
+
+    def __call__(self, *, x0: Any, p: Any, lbx: Any, ubx: Any, lbg: Any, ubg: Any,
+                 lam_x0: Any = None, lam_g0: Any = None) -> dict[str, np.ndarray]:
+        """One RTI step from the guess ``x0`` (multipliers ``lam_g0`` in the Hessian; the
+        bound multipliers ``lam_x0`` enter no Hessian and are not needed)."""
+        del lam_x0
+        w0 = np.asarray(x0, float).ravel()
+        wall, cpu = time.perf_counter, time.thread_time
+        t0, c0 = wall(), cpu()
+        d = self._data
+        d.args[0][:], d.args[1][:] = w0, np.asarray(p, float).ravel()
+        d.args[2][:] = 0.0 if lam_g0 is None else np.asarray(lam_g0, float).ravel()
+        d()
+        h, grad, a, g0, _ = d.res
+        q = self._qp_in
+        q["h"][:], q["g"][:], q["a"][:] = h, grad, a
+        q["lbx"][:], q["ubx"][:] = np.asarray(lbx, float) - w0, np.asarray(ubx, float) - w0
+        q["lba"][:], q["uba"][:] = np.asarray(lbg, float) - g0, np.asarray(ubg, float) - g0
+        t1, c1 = wall(), cpu()
+        self._qp()
+        t2, c2 = wall(), cpu()
+        st = self._qp.buf.stats()
+        w = w0 + self._qp_out["x"]
+        fg = self._fg
+        fg.args[0][:], fg.args[1][:] = w, d.args[1]
+        t3, c3 = wall(), cpu()
+        fg()
+        t4, c4 = wall(), cpu()
+        ok = bool(st.get("success", False))
+        self._stats = {
+            "success": ok, "iter_count": 1,
+            "return_status": "Solve_Succeeded" if ok else f"QP_{st.get('return_status', 'failed')}",
+            "qp_status": st.get("return_status"), "qp_iter_count": st.get("iter_count"),
+            "t_wall_nlp_derivs": (t1 - t0) + (t4 - t3), "t_proc_nlp_derivs": (c1 - c0) + (c4 - c3),
+            "t_wall_QP": t2 - t1, "t_proc_QP": c2 - c1}
+        return {"x": w, "f": fg.res[0].copy(), "g": fg.res[1].copy(),
+                "lam_x": self._qp_out["lam_x"].copy(), "lam_g": self._qp_out["lam_a"].copy()}
+
+    def stats(self) -> dict[str, Any]:
+        """The last step's: ``success`` (the QP's), ``return_status`` (``Solve_Succeeded`` or
+        ``QP_<the QP solver's status>``), ``iter_count`` 1, the QP's own status and iterations,
+        and the wall/CPU times of the derivatives (``t_*_nlp_derivs``) and the QP."""
+        return dict(self._stats)
+
+
+__all__ = ["RealTimeIteration"]

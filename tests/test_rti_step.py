@@ -1,0 +1,109 @@
+"""Issue 23: the real-time iteration is one full SQP step (mpctrack.planners.mpc.rti), checked
+against an independent reference — CasADi's own ``sqpmethod`` stopped after one iteration
+with no line search (``max_iter = 1``, ``max_iter_ls = 0``), on the same compiled NLP — and
+a QP that fails is a counted failure, never an RTI "success".
+
+Before, ``solver = "rti"`` was sqpmethod with ``max_iter = 1``: its default merit line
+search shortened the step (not the real-time iteration of Diehl et al. 2005, nor acados'
+SQP_RTI), and it accepted "Maximum_Iterations_Exceeded" after one iteration even when the
+QP inside had not converged (hpipm below) or was infeasible.
+"""
+
+from __future__ import annotations
+
+import casadi
+import numpy as np
+import pytest
+from test_nmpc import _formulation, _obs, _planner
+
+from mpctrack.planners.mpc.buffered import Buffered
+from mpctrack.planners.mpc.rti import RealTimeIteration
+
+INTO_NFZ = [40.0, 0.0, 0.0, 0.0]  # heading at the NFZ (150, 0), R 50, 60 m from its edge
+TARGET = [0.0, -80.0]
+
+
+@pytest.fixture(scope="module")
+def form(tmp_path_factory):
+    return _formulation(tmp_path_factory.mktemp("rti"), rate=15.0)
+
+
+class _OneSQPStep:
+    """sqpmethod, one iteration, full step: the reference. Its status after the one
+    iteration it is allowed is "Maximum_Iterations_Exceeded"; reported here as the
+    success of that one step when its QP succeeded (the RTI's own definition)."""
+
+    def __init__(self, pl) -> None:
+        opts = {**pl._solver_opts(pl.opts), "max_iter": 1, "max_iter_ls": 0}
+        self.f = Buffered(casadi.nlpsol("ref", "sqpmethod", pl._nlp, opts))
+
+    def __call__(self, **args):
+        return self.f(**args)
+
+    def stats(self):
+        st = self.f.stats()
+        one = st["iter_count"] == 1 and st["return_status"] == "Maximum_Iterations_Exceeded"
+        return {**st, "return_status": "Solve_Succeeded" if one else st["return_status"],
+                "success": one}
+
+
+@pytest.mark.parametrize("o", [dict(nfz_slack=50.0), dict(),
+                               dict(qpsol="qpoases", transcription="single-shooting"),
+                               dict(step_s=1.0), dict(hessian="gauss-newton", nfz_slack=50.0)],
+                         ids=["slack", "hard", "condensed", "shifted-duals", "gauss-newton"])
+def test_rti_step_is_sqpmethods_one_full_step(form, o):
+    """Along a closed loop (warm starts, multipliers shifted at 1 s decisions, greedy seeds
+    winning or not) the RTI planner flies what the one-full-step sqpmethod planner flies:
+    banks, costs, paths, stored plans and multipliers equal to 1e-12."""
+    fast, ref = (_planner(form, horizon=6, solver="rti", **o) for _ in range(2))
+    assert isinstance(fast.solver, RealTimeIteration)  # both interpreted (the suite's setting)
+    ref.solver = _OneSQPStep(ref)
+    state, target = np.array([-250.0, -40.0, 0.2, 0.0]), np.array([-60.0, -120.0])
+    inits = set()
+    for i in range(8):
+        obs = _obs(state, target, t=1.0 * i)
+        a, b = fast.plan(obs), ref.plan(obs)
+        assert a.info["status"] == b.info["status"] == "Solve_Succeeded", (a.info, b.info)
+        assert a.bank == pytest.approx(b.bank, abs=1e-12)
+        assert a.cost == pytest.approx(b.cost, rel=1e-12, abs=1e-12)
+        np.testing.assert_allclose(a.path, b.path, rtol=0, atol=1e-9)
+        for k in ("u", "lam_x", "lam_g"):
+            np.testing.assert_allclose(getattr(fast.stored, k), getattr(ref.stored, k),
+                                       rtol=1e-10, atol=1e-10, err_msg=k)
+        assert a.info["nlp_cost"] == pytest.approx(b.info["nlp_cost"], rel=1e-10, abs=1e-10)
+        inits.add(a.info["init"])
+        state = np.array(fast.ac.step(*state, a.bank, 1.0))
+    assert "shift" in inits
+
+
+def test_a_qp_stopped_unconverged_is_a_counted_failure(tmp_path):
+    """hpipm stops at its iteration limit on this QP (no obstacles, target 600 m to the
+    right): the RTI decision is a counted failure with the QP's status and flies the
+    fallback; one sqpmethod iteration returned that unconverged step as its answer, far
+    from the step of a QP solver that converges (piqp)."""
+    form = _formulation(tmp_path, nfz=False, occluders=False)
+    obs = _obs([0.0, 0.0, 0.0, 0.0], [0.0, -600.0])
+    pl = _planner(form, greedy_init=False, solver="rti", qpsol="hpipm")
+    p = pl.plan(obs)
+    assert p.info["status"].startswith("QP_") and p.info["solver_failures"] == 1, p.info
+    assert p.info["fallback"] == "greedy" and abs(p.bank) <= pl.ac.bank_max
+    assert pl.solver.stats()["success"] is False
+    good = _planner(form, greedy_init=False, solver="rti").plan(obs)
+    assert good.info["status"] == "Solve_Succeeded" and good.info["solver_failures"] == 0
+    old = _planner(form, greedy_init=False, solver="sqpmethod", qpsol="hpipm", max_iter=1)
+    q = old.plan(obs)
+    assert q.info["status"] == "Maximum_Iterations_Exceeded"  # what RTI used to accept
+    assert abs(q.bank - good.bank) > 0.1
+
+
+@pytest.mark.parametrize("transcription", ["multiple-shooting", "single-shooting"])
+def test_an_infeasible_rti_qp_is_a_counted_failure(tmp_path, transcription):
+    """Hard NFZ constraints, flying at the NFZ: the linearised constraints of the one RTI
+    step cannot all hold (piqp: primal infeasible). A counted failure that flies the
+    shifted plan (the decision before, far from it, succeeded)."""
+    form = _formulation(tmp_path)
+    pl = _planner(form, greedy_init=False, solver="rti", transcription=transcription)
+    assert pl.plan(_obs([-300.0, 0.0, 0.0, 0.0], TARGET, 0.0)).info["solver_failures"] == 0
+    p = pl.plan(_obs(INTO_NFZ, TARGET, 2.0))
+    assert p.info["status"] == "QP_primal infeasible", p.info
+    assert p.info["solver_failures"] == 1 and p.info["fallback"] == "shifted"
