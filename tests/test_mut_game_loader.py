@@ -5,7 +5,10 @@ every refusal is one FormulationError whose file, field and reason are checked w
 
 from __future__ import annotations
 
+import contextlib
 import json
+import signal
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -256,6 +259,33 @@ def test_manifest_reader_names_what_the_file_is_not(tmp_path: Path) -> None:
     with pytest.raises(FormulationError) as err:
         load_manifest(d)
     assert err.value.reason.startswith("not a JSON manifest (")
+
+
+class TooSlow(Exception):  # noqa: N818  (not an OSError, which is_game_set swallows)
+    pass
+
+
+@contextlib.contextmanager
+def within(seconds: int) -> Iterator[None]:
+    """Fail (TooSlow) if the block takes longer than ``seconds`` of wall time."""
+    def alarm(*_: object) -> None:
+        raise TooSlow(f"took over {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, alarm)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def test_is_game_set_looks_only_below_its_path(tmp_path: Path) -> None:
+    # a few files: milliseconds; scanning anything above tmp_path would take far longer
+    (tmp_path / "a" / "b").mkdir(parents=True)
+    (tmp_path / "a" / "b" / "x.txt").write_text("x")
+    with within(5):
+        assert not is_game_set(tmp_path) and not is_game_set(tmp_path / "a")
 
 
 def test_is_game_set_never_raises_and_says_which(good: Path, tmp_path: Path) -> None:
