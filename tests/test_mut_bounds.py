@@ -60,6 +60,13 @@ def test_search_by_hand_stops_at_the_tolerance() -> None:
     assert pb.calls == [1, 2, 2]
 
 
+def test_search_default_shift_is_one() -> None:
+    # tol 0.02: after 3 boxes U = 0.04 and 0 < 0.04 − 0.02·max(0.04, 1) goes on (with a
+    # shift of 2 it would stop there); after 5 boxes U = 0.0025 stops
+    res = lower_bound(Quadratic(0.3), 1.0, tol=0.02)
+    assert (res.boxes, res.status) == (5, "tol") and res.ub == pytest.approx(0.0025)
+
+
 def test_search_stops_at_once_within_a_loose_tolerance() -> None:
     pb = Quadratic(0.3)
     res = lower_bound(pb, 1.0, shift=1.0, tol=0.1)  # 0.09 − 0 ≤ 0.1·1
@@ -103,6 +110,13 @@ def test_incumbent_only_from_exact_centres_and_exact_costs() -> None:
     pb = Quadratic(0.3, screen=0.08)
     res = lower_bound(pb, 0.095, tol=0.9, max_boxes=1)
     assert res.ub == pytest.approx(0.09) and res.banks.tolist() == [0.0]
+    # the exact cost equal to U is no improvement (no banks returned)
+    res = lower_bound(Quadratic(0.3, screen=0.01), (0.0 - 0.3) ** 2, tol=0.9, max_boxes=1)
+    assert res.banks is None
+    # a pessimistic screen equal to U is not re-costed (though the exact cost is lower)
+    res = lower_bound(Quadratic(0.3, screen=-0.01), (0.0 - 0.3) ** 2 - (-0.01), tol=1e-9,
+                      max_boxes=1)
+    assert res.banks is None and res.ub == (0.0 - 0.3) ** 2 - (-0.01)
     # the screen itself not below U: not re-costed
     res = lower_bound(Quadratic(0.3), 0.09, tol=0.9)
     assert res.ub == 0.09 and res.banks is None
@@ -122,10 +136,74 @@ def test_search_batches_boxes_in_order_of_their_bound() -> None:
     assert b.boxes == sum(many.calls)
 
 
+class Step:
+    """One turn rate; LB 0 on the boxes holding ω = 0.75, else 16; no incumbent (centre
+    cost 100, not exact centres). U = 32 and tol 0.5: the threshold U − tol·U is 16."""
+
+    exact_centres = False
+    root = (np.array([-1.0]), np.array([1.0]))
+    i = 0
+
+    def __init__(self) -> None:
+        self.calls: list[int] = []
+
+    def bound(self, lo: np.ndarray, hi: np.ndarray):  # noqa: ANN201
+        self.calls.append(len(lo))
+        inside = (lo[:, 0] <= 0.75) & (0.75 <= hi[:, 0])
+        return np.where(inside, 0.0, 16.0), np.full(len(lo), 100.0), np.zeros(len(lo), int)
+
+
+def test_boxes_at_the_threshold_are_not_refined() -> None:
+    # root (LB 0) → [−1, 0] (LB 16 = the threshold: kept open, not refined) and [0, 1]
+    # (LB 0: refined) → 5 boxes; the bound is the least open LB, 0
+    pb = Step()
+    res = lower_bound(pb, 32.0, tol=0.5, max_boxes=5)
+    assert pb.calls == [1, 2, 2] and (res.boxes, res.lb, res.status) == (5, 0.0, "budget")
+    # a root bound exactly at the threshold: nothing refined, and U − LB = tol·U is "tol"
+    flat = Quadratic(5.0, exact=False)  # LB of the root (1 − 5)² = 16; U stays 32
+    res = lower_bound(flat, 32.0, tol=0.5)
+    assert (res.boxes, res.lb, res.ub, res.status) == (1, 16.0, 32.0, "tol")
+
+
+class Flat:
+    """Two turn rates, LB 0 everywhere (nothing is ever pruned), no incumbent; splits the
+    second turn rate. Records every box it bounds."""
+
+    exact_centres = False
+    root = (np.array([-1.0, -1.0]), np.array([1.0, 1.0]))
+    i = 0
+
+    def __init__(self) -> None:
+        self.calls: list[int] = []
+        self.boxes: list[tuple[list[float], list[float]]] = []
+
+    def bound(self, lo: np.ndarray, hi: np.ndarray):  # noqa: ANN201
+        self.calls.append(len(lo))
+        self.boxes += [(a.tolist(), b.tolist()) for a, b in zip(lo, hi, strict=True)]
+        return np.zeros(len(lo)), np.ones(len(lo)), np.ones(len(lo), int)
+
+
+def test_batches_of_at_most_128_boxes_split_where_the_bound_says() -> None:
+    pb = Flat()
+    res = lower_bound(pb, 1.0, tol=1e-9, max_boxes=1000)
+    # the open boxes double each round until 256 are open; then 128 are taken per round
+    assert pb.calls == [1, 2, 4, 8, 16, 32, 64, 128, 256, 256, 256]
+    assert res.boxes == 1023 and res.status == "budget" and res.lb == 0.0
+    # the root is split at its second turn rate (the index the bound returned)
+    assert pb.boxes[1:3] == [([-1.0, -1.0], [1.0, 0.0]), ([-1.0, 0.0], [1.0, 1.0])]
+    pb = Flat()
+    lower_bound(pb, 1.0, tol=1e-9, max_boxes=20, batch=3)
+    assert pb.calls == [1, 2, 4, 6, 6, 6]
+
+
 # ------------------------------------------------------------------ the root box
+G = 10.0  # not the models' default 9.81: the box must use the aircraft's own g
+OM = G / 20.0 * math.tan(0.5)  # ωmax at 20 m/s and φmax 0.5
+
+
 def fake_ev(state, rate=None, wind=None, horizon=3, step=2.0, w_o=0.0, w_sh=0.0):  # noqa: ANN001, ANN201
-    ac = SimpleNamespace(speed=20.0, g=9.81, bank_max=0.5, bank_rate_max=rate, wind=wind,
-                         omega_max=9.81 / 20.0 * math.tan(0.5))
+    ac = SimpleNamespace(speed=20.0, g=G, bank_max=0.5, bank_rate_max=rate, wind=wind,
+                         omega_max=OM)
     cost = SimpleNamespace(r_cr=None, w_sh=w_sh, w_o=w_o, c1=2.0)
     scene = SimpleNamespace(occ_centers=np.array([[10.0, 0.0]]),
                             nfz_centers=np.array([[0.0, 50.0], [5.0, 5.0]]),
@@ -133,15 +211,17 @@ def fake_ev(state, rate=None, wind=None, horizon=3, step=2.0, w_o=0.0, w_sh=0.0)
     iset = SimpleNamespace(horizon=horizon, step_s=step,
                            arrays={"state": np.array([state], float),
                                    "targets": np.array([[[100.0, 0.0]] * horizon])})
-    return SimpleNamespace(iset=iset, ac=ac, cost=cost, stage=lambda i: None,
-                           weights=np.array([1.0, 0.5, 0.25])[:horizon], near=lambda i: scene,
-                           scene=SimpleNamespace(nfz_margin=7.0))
+    return SimpleNamespace(iset=iset, ac=ac, cost=cost, stage=lambda i: ("stage of", i),
+                           weights=np.array([1.0, 0.5, 0.25])[:horizon],
+                           near=lambda i: {0: scene}[i], scene=SimpleNamespace(nfz_margin=7.0))
 
 
 def test_root_box_is_the_turn_rate_box_without_a_rate_limit() -> None:
-    bp = BoundProblem(fake_ev([0, 0, 0, 0.25]), 0)
-    om = 9.81 / 20.0 * math.tan(0.5)
-    assert bp.root[0].tolist() == [-om] * 3 and bp.root[1].tolist() == [om] * 3
+    ev = fake_ev([0, 0, 0, 0.25])
+    bp = BoundProblem(ev, 0)
+    assert bp.root[0].tolist() == [-OM] * 3 and bp.root[1].tolist() == [OM] * 3
+    assert bp.stage == ("stage of", 0) and bp.c is ev.cost and bp.ev is ev and bp.i == 0
+    assert bp.state.tolist() == [0.0, 0.0, 0.0, 0.25]
     assert bp.exact_centres and bp.n == 3 and bp.dt == 2.0 and bp.v == 20.0
     assert bp.drift.tolist() == [0.0, 0.0]
     assert bp.r_cr == 7.0 and bp.n_nfz == 0 and bp.n_occ == 0
@@ -157,10 +237,13 @@ def test_root_box_narrowed_by_the_bank_rate_limit() -> None:
     bp = BoundProblem(fake_ev([0, 0, 0, 0.25], rate=0.05, wind=[1.0, -2.0]), 0)
     lo, hi = bp.root
     b_lo, b_hi = np.array([0.15, 0.05, -0.05]), np.array([0.35, 0.45, 0.5])
-    assert lo == pytest.approx(turn_rate(b_hi, 20.0, 9.81), abs=1e-15)
-    assert hi == pytest.approx(turn_rate(b_lo, 20.0, 9.81), abs=1e-15)
+    assert lo == pytest.approx(turn_rate(b_hi, 20.0, G), abs=1e-15)
+    assert hi == pytest.approx(turn_rate(b_lo, 20.0, G), abs=1e-15)
     assert np.all(lo < hi) and not bp.exact_centres
     assert bp.drift.tolist() == [2.0, -4.0]  # the wind times δT
+    # a wind given as any array of two numbers
+    bp = BoundProblem(fake_ev([0, 0, 0, 0.25], wind=np.array([[1.0], [-2.0]])), 0)
+    assert bp.drift.tolist() == [2.0, -4.0]
 
 
 def test_root_box_obstacle_anchors() -> None:
@@ -174,17 +257,18 @@ def test_root_box_obstacle_anchors() -> None:
 
 
 def test_root_refuses_a_turn_beyond_half_a_circle_per_step() -> None:
-    ev = fake_ev([0, 0, 0, 0], step=2 * math.pi / (9.81 / 20.0 * math.tan(0.5)))
-    with pytest.raises(ValueError, match="chord length not monotone"):
+    ev = fake_ev([0, 0, 0, 0], step=2 * math.pi / OM)
+    with pytest.raises(ValueError) as err:
         BoundProblem(ev, 0)
-    ev = fake_ev([0, 0, 0, 0], step=0.999 * 2 * math.pi / (9.81 / 20.0 * math.tan(0.5)))
+    assert str(err.value) == "ωmax·δT/2 ≥ π: chord length not monotone (no bound)"
+    ev = fake_ev([0, 0, 0, 0], step=0.999 * 2 * math.pi / OM)
     assert BoundProblem(ev, 0).n == 3
 
 
 def test_banks_of_inverts_the_turn_rate() -> None:
     bp = BoundProblem(fake_ev([0, 0, 0, 0]), 0)
     b = np.array([-0.5, -0.1, 0.0, 0.3])
-    assert bp.banks_of(turn_rate(b, 20.0, 9.81)) == pytest.approx(b, abs=1e-15)
+    assert bp.banks_of(turn_rate(b, 20.0, G)) == pytest.approx(b, abs=1e-15)
 
 
 # ------------------------------------------------------------ per-term bounds
@@ -231,6 +315,18 @@ def test_nfz_and_shadow_term_bounds_from_the_far_distance() -> None:
     assert got[2] == 0.0
     assert got[3] == pytest.approx(5.0 * (4.0 - math.sqrt(9.0 + DIST_FLOOR ** 2)) ** 2,
                                    abs=1e-12)
+
+
+def test_two_nfz_and_two_shadow_terms_each_in_its_column() -> None:
+    bp = term_problem(n_nfz=2, n_occ=2)
+    bp.nfz_r = np.array([20.0, 10.0])
+    dmin = np.zeros((1, 1, 5))
+    dmax = np.array([[[60.0, 22.0, 12.0, 6.0, 4.0]]])
+    got = bp._term_lb(dmin, dmax)[0, 0]
+    assert got[1] == pytest.approx(3.0 * (27.0 - floor(22.0)) ** 2, abs=1e-12)
+    assert got[2] == pytest.approx(3.0 * (17.0 - floor(12.0)) ** 2, abs=1e-12)
+    assert got[3] == pytest.approx(5.0 * (4.0 - floor(3.0)) ** 2, abs=1e-12)
+    assert got[4] == pytest.approx(5.0 * (4.0 - floor(2.0)) ** 2, abs=1e-12)
 
 
 def test_target_piece_and_slope() -> None:

@@ -163,6 +163,8 @@ def test_set_line_with_lower_bounds_by_hand() -> None:
     assert both["below_lower_bound"].isna().sum() == 3
     assert cr._set_line("L", both) == BASE + tail + "1."
     assert cr._set_line("L", g.drop(columns=["below_lower_bound"])) == BASE + tail + "0."
+    # a column present but empty (NaN throughout, a float column): none below
+    assert cr._set_line("L", g.assign(below_lower_bound=np.nan)) == BASE + tail + "0."
 
 
 def test_set_line_counts_a_reference_beaten_by_more_than_1e_9() -> None:
