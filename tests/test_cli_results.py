@@ -22,9 +22,14 @@ def test_list(cli):
 
 
 @pytest.mark.parametrize("path", sorted(formulation_dir().glob("*.toml")), ids=lambda p: p.stem)
-def test_run_every_shipped_formulation(cli, tmp_path, path):
-    proc = cli("run", path.stem, "--duration", "20", "--out", str(tmp_path), "--plot")
-    assert proc.returncode == 0, proc.stderr
+def test_run_every_shipped_formulation(tmp_path, path, capsys):
+    """``mpctrack run NAME`` in this process (``cli.main``, the code ``python -m mpctrack``
+    runs; the subprocess entry point is checked by the other tests here): one interpreter
+    for 51 formulations instead of 51 imports of the package (~2 s each)."""
+    from mpctrack.cli import main
+
+    rc = main(["run", path.stem, "--duration", "20", "--out", str(tmp_path), "--plot"])
+    assert rc == 0, capsys.readouterr().err
     (rec,) = list(iter_records(tmp_path))
     assert rec["formulation"] == path.stem
     assert REQUIRED <= set(rec["metrics"])
