@@ -184,6 +184,8 @@ TARGETS: dict[str, tuple[str, ...]] = {
     # the QP-accuracy benchmark's agreement decision and its choice of the default QP solver
     "benchmarks/qp_accuracy.py": ("objective", "violation", "verdict", "summarise",
                                   "choose_default"),
+    # what every answer of the game-solver comparison is held to: its regret and tolerance
+    "mpctrack/experiments/game_checks.py": ("regret_tol", "regret"),
     # the game-set loader and the readers it shares with the decision-point sets
     "mpctrack/experiments/game_instances.py": ("is_game_set", "find_game_sets",
                                                "_read_manifest", "_read_arrays", "load_games"),
@@ -238,7 +240,8 @@ AREAS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "bounds": (("mpctrack/experiments/bounds.py",), ("tests/test_mut_bounds.py",)),
     "qp_agreement": (("benchmarks/qp_accuracy.py",), ("tests/test_mut_qp.py",)),
     "game_loader": (("mpctrack/experiments/game_instances.py",
-                     "mpctrack/experiments/instances.py"), ("tests/test_mut_game_loader.py",)),
+                     "mpctrack/experiments/instances.py", "mpctrack/experiments/game_checks.py"),
+                    ("tests/test_mut_game_loader.py", "tests/test_mut_game_checks.py")),
 }
 
 # every test file any area runs (the default of --test-files, for reference)
