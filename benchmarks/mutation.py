@@ -164,6 +164,9 @@ TARGETS: dict[str, tuple[str, ...]] = {
     "mpctrack/games/solvers/strategic.py": ("_double_centre", "additive_residual",
                                             "zero_sum_equivalent", "_is_equilibrium",
                                             "bimatrix_equilibrium"),
+    # the board solvers' pure-equilibrium check (eq. 6.17-6.18) and one tabu step (6.5.3)
+    "mpctrack/games/solvers/pure.py": ("pure_nash_equilibria", "_tabu_move",
+                                       "_best_non_tabu_neighbour"),
     # compare: solver labels, references' certification and gap bound, gaps, the summary
     # and the profiles' data
     "mpctrack/experiments/compare.py": ("parse_label",),
@@ -230,6 +233,7 @@ AREAS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "game_checks": (("mpctrack/games/solvers/bimatrix.py", "mpctrack/games/solvers/strategic.py"),
                     ("tests/test_game_tolerances.py", "tests/test_bimatrix.py",
                      "tests/test_games_mixed.py::test_bimatrix_equilibrium_is_a_nash_point")),
+    "pure": (("mpctrack/games/solvers/pure.py",), ("tests/test_mut_pure.py",)),
     # a two-instance, two-solver compare computed by hand
     "compare": (("mpctrack/experiments/compare.py", "mpctrack/experiments/references.py",
                  "mpctrack/experiments/compare_report.py", "mpctrack/experiments/compare_stats.py"),
