@@ -426,9 +426,18 @@ def test_evader_hides_from_a_still_observer():
 
 # ------------------------------------------------------------------------------ tables
 
-def test_ch6_tables_name_real_cells_and_checks_decide_by_paired_seeds():
+def test_ch6_tables_name_real_cells_and_checks_decide_by_paired_seeds(monkeypatch):
+    """The cells, checks and derived text of tables 6.1–6.4. The solvers-on-identical-games
+    section inside ``derive`` (~30 s of CPU per table over every shipped game) is
+    recorded, not run: what it prints on the shipped games is
+    ``test_the_games_section_on_the_shipped_ch6_high_sets`` below."""
+    from mpctrack.reproduce import game_solvers
     from mpctrack.reproduce.ch6 import VARIANT, fallback_shares
     from mpctrack.reproduce.spec import Samples, tables
+
+    asked: list[tuple[str, bool]] = []
+    monkeypatch.setattr(game_solvers, "section",
+                        lambda formulation, quick: asked.append((formulation, quick)) or "")
 
     specs = {n: s for n, s in tables().items() if n in
              ("table-6.1", "table-6.2", "table-6.3", "table-6.4")}
@@ -455,7 +464,11 @@ def test_ch6_tables_name_real_cells_and_checks_decide_by_paired_seeds():
             # per-seed differences vary, so the t-test decides; ch6._beats)
             assert verdict.method.startswith("exact") or "thesis's best" in statement
         if spec.derive is not None:
+            asked.clear()
             assert "Ranking" in spec.derive(samples)
+            # these records are not quick runs (no duration_s): the full section is asked for,
+            # of the table's own formulation
+            assert asked == [(next(iter(spec.cells.values())).formulation, False)], asked
         if "table-6.4" != spec.name:
             assert (VARIANT, "Nash") in spec.cells
             assert "25% of 16" in fallback_shares(spec, samples.statuses)
@@ -470,6 +483,25 @@ def test_ch6_tables_name_real_cells_and_checks_decide_by_paired_seeds():
                for key, c in t61.cells.items() for seed in range(6)]
     verdicts = [check(Samples(t61, records))[1] for check in t61.checks]
     assert all(v.symbol == "✔" and v.method == "paired t" for v in verdicts[:1] + verdicts[-2:])
+
+
+def test_the_games_section_on_the_shipped_ch6_high_sets(monkeypatch):
+    """The section of the ch. 6 tables on real shipped games: both of ch6-high's sets (9 × 9
+    and 100 × 100 strategies), the first two games of each, every answer checked."""
+    from mpctrack.experiments.game_gambit import gambit_missing
+    from mpctrack.reproduce import game_solvers
+
+    assert len(game_solvers.game_sets("ch6-high")) == 2
+    monkeypatch.setattr(game_solvers, "QUICK_GAMES", 2)
+    text = game_solvers.section("ch6-high", quick=True)
+    assert text.startswith("### Solvers on identical games")
+    assert "(2 of 9 × 9, 2 of 100 × 100 strategies" in text
+    assert "| tabu-nash | 4 | 4 | 0 |" in text and "| zero-sum-lp | 4 | 4 | 0 |" in text
+    if gambit_missing() is None:
+        assert "✔ every pure equilibrium the package reports is one of Gambit's" in text
+        assert "✔ every zero-sum value equals Gambit's lp to 1e-6" in text
+    else:
+        assert "not measured (pygambit is not installed)" in text
 
 
 def test_landscape_figure_writes_a_png(tmp_path):
