@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from mpctrack.games.solvers.pure import (
+    _best_non_tabu_neighbour,
     _fetch_of,
     _MatrixLookup,
     _PayoffCache,
@@ -85,6 +86,8 @@ def test_a_tabu_step_moves_to_the_larger_best_response_gain() -> None:
     # at (0, 0): the row player's best response is row 1 (gain 4 − 0 = 4), the column
     # player's column 2 (gain 5 − 1 = 4): equal gains, the row player moves first
     assert _tabu_move(cache(A, B), (0, 0), deque()) == ((1, 0), False)
+    # at (0, 1): row gain 3 − 2 = 1 (row 2), column gain 5 − 0 = 5 (column 2): the larger
+    assert _tabu_move(cache(A, B), (0, 1), deque()) == ((0, 2), False)
     # the row player's move tabu: the column player's
     assert _tabu_move(cache(A, B), (0, 0), deque([(1, 0)])) == ((0, 2), False)
     # at (1, 1): row gain 3 − 0 = 3 (to row 2), column gain 2 − 2 = 0: the row player
@@ -108,3 +111,32 @@ def test_a_profile_where_only_one_player_can_gain_is_not_an_equilibrium() -> Non
     B = np.array([[0.0, 0.0], [0.0, 0.0]])
     A = np.array([[0.0, 0.0], [1e-9, 0.0]])  # the row player gains 1e-9 at (0, 0)
     assert _tabu_move(cache(A, B), (0, 0), deque()) == ((1, 0), False)
+
+
+def test_a_tabu_best_response_is_skipped_for_the_other_players() -> None:
+    # at (0, 0): the row player's best response (row 1, gain 0.5) is tabu; its second best
+    # (row 2, gain 0.45) is no best response: the column player's (gain 0.4) is taken
+    A = np.array([[0.0, 0.0], [0.5, 0.0], [0.45, 0.0]])
+    B = np.array([[0.0, 0.4], [0.0, 0.0], [0.0, 0.0]])
+    assert _tabu_move(cache(A, B), (0, 0), deque([(1, 0)])) == ((0, 1), False)
+
+
+@pytest.mark.parametrize("col, row, profile, tabu, want", [
+    # the row player's best deviation (row 2, gain 4) beats the column player's (1.5)
+    ([3.0, 1.0, 5.0, 4.0], [0.0, 1.0, 2.5], (1, 1), [], (2, 1)),
+    # ... also when the column player's payoffs are large (its gain 1.5, not 2 + 3.5)
+    ([3.0, 1.0, 5.0, 4.0], [0.0, 2.0, 3.5], (1, 1), [], (2, 1)),
+    # the column player's best (column 2, gain 3) beats the row player's (2)
+    ([3.0, 1.0, 2.0], [0.0, 1.0, 4.0, 3.5], (1, 1), [], (1, 2)),
+    # equal gains (2 and 2): the row player's deviation
+    ([3.0, 1.0], [0.0, 1.0, 3.0], (1, 1), [], (0, 1)),
+    # tabu (0, 1) blocks row 0 for the row player (same column); tabu (1, 2) blocks
+    # column 2 for the column player (same row); (2, 0) blocks neither
+    ([5.0, 1.0, 3.0], [0.0, 1.0, 9.0, 0.5], (1, 1), [(0, 1), (1, 2), (2, 0)], (2, 1)),
+    # every deviation of the row player tabu: the column player's best, though it loses
+    ([5.0, 1.0], [0.0, 1.0, 0.5], (1, 1), [(0, 1)], (1, 2)),
+])
+def test_best_non_tabu_deviation(col: list, row: list, profile: tuple, tabu: list,
+                                 want: tuple) -> None:
+    got = _best_non_tabu_neighbour(np.array(col), np.array(row), profile, deque(tabu))
+    assert got == want
