@@ -314,7 +314,9 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
     out["refused"] = refused
     jp = {label: np.array([r["J_p"] for r in rs[skip:]]) for (label, mode), rs in rows.items()
           if mode == "compiled"}
-    issue23(out, gn, acados_why, jp)
+    times = {label: np.array([[r["decide_ms"], r["decide_cpu_ms"]] for r in rs[skip:]])
+             for (label, mode), rs in rows.items() if mode == "compiled"}
+    issue23(out, gn, acados_why, jp, times)
     out["compiles_per_weight_sweep"], out["weight_sweep"] = weight_sweep(
         lambda **o: PlannerSpec("sweep", "nmpc", with_horizon(derive(
             form, variant, "nmpc", solver="rti", nfz_substeps=1, **o), n).options),
@@ -332,7 +334,8 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
                 "speedup_compiled", "rti_decide_over_greedy", "rti_decide_over_greedy_cpu",
                 "rti_guess_variants", "rti_default_qpsol", "ratio_vs_acados_rti",
                 "ratio_vs_acados_rti_cpu", "ratio_vs_acados_rti_solver_call",
-                "ratio_vs_acados_rti_J_p", "ratio_vs_acados_rti_why", "acados_sqp_vs_fatrop",
+                "ratio_vs_acados_rti_J_p", "ratio_vs_acados_rti_per_round",
+                "ratio_vs_acados_rti_why", "acados_sqp_vs_fatrop",
                 "acados", "gn_vs_exact_rti", "compiles_per_weight_sweep", "weight_sweep"):
         print(f"- {key}: {out.get(key)}")
     print(f"- speedup_compiled_by_solver (decide): "
@@ -388,12 +391,37 @@ def paired(jp: dict[str, np.ndarray], a: str, b: str) -> dict[str, float] | None
             "decisions": int(len(x))}
 
 
+def per_round_ratio(times: dict[str, np.ndarray], a: str, b: str, seed: int = 0,
+                    boot: int = 2000) -> dict[str, Any] | None:
+    """Decision by decision (the same observation, solved by a then b in the same round):
+    the median of the per-round time ratios a/b, wall and thread CPU, each with a 95 %
+    bootstrap interval over the rounds (seeded), and the verdict on "a is no slower than b"
+    (✔ when the CPU interval lies at or below 1, ✘ above, ≈ when it straddles 1)."""
+    if a not in times or b not in times or len(times[a]) != len(times[b]) or not len(times[a]):
+        return None
+    r = times[a] / times[b]  # (rounds, [wall, cpu])
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(r), size=(boot, len(r)))
+    out: dict[str, Any] = {"rounds": int(len(r))}
+    for j, name in enumerate(("wall", "cpu")):
+        meds = np.median(r[idx, j], axis=1)
+        lo, hi = np.percentile(meds, [2.5, 97.5])
+        out[name] = {"median": float(np.median(r[:, j])), "ci95": [float(lo), float(hi)]}
+    lo, hi = out["cpu"]["ci95"]
+    out["no_slower_cpu"] = "✔" if hi <= 1.0 else "✘" if lo > 1.0 else "≈"
+    return out
+
+
 def issue23(out: dict[str, Any], gn: list[Any] | str, acados_why: str | None,
-            jp: dict[str, np.ndarray] | None = None) -> None:
+            jp: dict[str, np.ndarray] | None = None,
+            times: dict[str, np.ndarray] | None = None) -> None:
     """The issue-23 fields: ``ratio_vs_acados_rti`` (our default RTI's per-step time over
-    acados RTI's, same OCP, same inputs; with both mean J_p and the paired comparison),
-    ``acados_sqp_vs_fatrop``, ``gn_vs_exact_rti``; where a side is missing, why."""
+    acados RTI's, same OCP, same inputs; with both mean J_p, the paired comparison and the
+    per-round ratio with its interval), ``acados_sqp_vs_fatrop``, ``gn_vs_exact_rti``;
+    where a side is missing, why."""
     jp = jp or {}
+    out["ratio_vs_acados_rti_per_round"] = per_round_ratio(times or {}, DEFAULT_RTI[0],
+                                                           "acados-rti")
     r = _pair(out, DEFAULT_RTI[0], "acados-rti")
     if r is None:
         out["ratio_vs_acados_rti"] = None

@@ -47,6 +47,21 @@ class _OneSQPStep:
                 "success": one}
 
 
+class _AllRows:
+    """The RTI step with every constraint row in its QP (the planner leaves a parked NFZ
+    slot's rows out: ``keep_g``)."""
+
+    def __init__(self, rti: RealTimeIteration) -> None:
+        self.rti, self.dropped = rti, 0
+
+    def __call__(self, **args):
+        self.dropped += args.pop("keep_g", None) is not None
+        return self.rti(**args)
+
+    def stats(self):
+        return self.rti.stats()
+
+
 @pytest.mark.parametrize("o", [dict(nfz_slack=50.0), dict(),
                                dict(qpsol="qpoases", transcription="single-shooting"),
                                dict(step_s=1.0), dict(hessian="gauss-newton", nfz_slack=50.0)],
@@ -57,6 +72,7 @@ def test_rti_step_is_sqpmethods_one_full_step(form, o):
     banks, costs, paths, stored plans and multipliers equal to 1e-12."""
     fast, ref = (_planner(form, horizon=6, solver="rti", **o) for _ in range(2))
     assert isinstance(fast.solver, RealTimeIteration)  # both interpreted (the suite's setting)
+    fast.solver = _AllRows(fast.solver)  # the same QP as sqpmethod's (parked rows: below)
     ref.solver = _OneSQPStep(ref)
     state, target = np.array([-250.0, -40.0, 0.2, 0.0]), np.array([-60.0, -120.0])
     inits = set()
@@ -107,3 +123,33 @@ def test_an_infeasible_rti_qp_is_a_counted_failure(tmp_path, transcription):
     p = pl.plan(_obs(INTO_NFZ, TARGET, 2.0))
     assert p.info["status"] == "QP_primal infeasible", p.info
     assert p.info["solver_failures"] == 1 and p.info["fallback"] == "shifted"
+
+
+def test_parked_slots_rows_leave_the_qp_and_change_nothing(tmp_path):
+    """Four NFZ slots for two NFZs: the RTI's QP leaves the two parked slots' rows out;
+    along a closed loop its plans equal those of the QP with every row to 1e-4 rad and their
+    J_p to 1e-6 (an interior-point solver's answer moves within its tolerance when inactive
+    rows go), and the rows left out carry multiplier 0."""
+    form = _formulation(tmp_path)
+    fast, full = (_planner(form, horizon=6, solver="rti", nfz_slots=4) for _ in range(2))
+    full.solver = _AllRows(full.solver)
+    kept: list[np.ndarray] = []
+    inner = fast.solver
+
+    def spy(**args):
+        kept.append(args.get("keep_g"))
+        return inner(**args)
+
+    fast.solver, spy.stats = spy, inner.stats
+    state, target = np.array([-250.0, -40.0, 0.2, 0.0]), np.array([-60.0, -120.0])
+    for i in range(6):
+        obs = _obs(state, target, t=1.0 * i)
+        a, b = fast.plan(obs), full.plan(obs)
+        assert a.info["status"] == b.info["status"] == "Solve_Succeeded"
+        np.testing.assert_allclose(fast.stored.u, full.stored.u, rtol=0, atol=1e-4)
+        assert a.cost == pytest.approx(b.cost, rel=1e-6, abs=1e-9)
+        keep = kept[-1]
+        assert keep is not None and 0 < (~keep).sum() < len(keep)
+        assert np.all(fast.stored.lam_g[~keep] == 0.0)
+        state = np.array(fast.ac.step(*state, a.bank, 1.0))
+    assert full.solver.dropped == 6  # the reference was asked to drop them too, and did not

@@ -147,7 +147,7 @@ class NMPC(MPCProblem):
         t0 = time.perf_counter()
         nlp, self.lay = self._build_nlp()
         self._nlp = nlp
-        plugin, sopts = self._plugin(opts)[0], self._solver_opts(opts)
+        sopts = self._solver_opts(opts)
         if opts.solver == "rti":  # one full SQP step: a compiled QP step (rti.py)
             self.solver: Any = RealTimeIteration(
                 nlp, opts.qpsol, sopts["qpsol_options"], hess=sopts.get("hess_lag"),
@@ -155,10 +155,10 @@ class NMPC(MPCProblem):
                 compile=opts.compile)
             self.compiled = self.solver.compiled
         else:
-            lib = compiled_nlpsol("nmpc", plugin, nlp, sopts) if opts.compile else None
+            lib = compiled_nlpsol("nmpc", opts.solver, nlp, sopts) if opts.compile else None
             # called through its FunctionBuffer: numpy in and out, no DM objects per decision
             self.solver = Buffered(lib if lib is not None else
-                                   casadi.nlpsol("nmpc", plugin, nlp, sopts))
+                                   casadi.nlpsol("nmpc", opts.solver, nlp, sopts))
             self.compiled = lib is not None
         self.build_s = time.perf_counter() - t0
         self.lbx, self.ubx = self._bounds()
@@ -314,10 +314,6 @@ class NMPC(MPCProblem):
         return casadi.Function("nlp_hess_l", [x, p, lam_f, lam_g], [lam_f * h],
                                ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
 
-    @staticmethod
-    def _plugin(opts: NMPCOptions) -> tuple[str]:
-        return ("sqpmethod",) if opts.solver == "rti" else (opts.solver,)
-
     def _solver_opts(self, opts: NMPCOptions) -> dict[str, Any]:
         common: dict[str, Any] = {"print_time": False}
         if opts.solver == "ipopt":
@@ -428,6 +424,9 @@ class NMPC(MPCProblem):
             lbx[self.lay.x[0]] = ubx[self.lay.x[0]] = state
         lbg, ubg = self.lbg, self.ubg
         args: dict[str, Any] = dict(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        if self.opts.solver == "rti" and self.Kn and not step.active.all():
+            args["keep_g"] = keep = np.ones(self.lay.ng, bool)  # a parked slot cannot bind
+            keep[self._node_groups[1][:, ~step.active].ravel()] = False
         if step.duals is not None and self.opts.warm_start:
             args["lam_x0"], args["lam_g0"] = self._shift_duals(step.duals, step.shift)
         t0, c0 = time.perf_counter(), time.thread_time()

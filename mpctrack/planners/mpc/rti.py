@@ -30,6 +30,7 @@ from typing import Any
 
 import casadi
 import numpy as np
+import scipy.sparse as sp
 
 from mpctrack.planners.mpc.codegen import compiled_functions
 
@@ -57,6 +58,27 @@ class _Buffer:
         self._eval()
         if self.buf.ret():
             raise RuntimeError(f"{self.f.name()}: evaluation failed (flag {self.buf.ret()})")
+
+
+class _QP:
+    """A ``conic`` over the rows ``keep`` of A (all when None): the nonzeros of A's kept
+    rows (``nz``, in the sub-pattern's order) and the rows, to gather per call."""
+
+    def __init__(self, h_sp: casadi.Sparsity, a_sp: casadi.Sparsity, keep: np.ndarray | None,
+                 qpsol: str, qp_opts: dict[str, Any]) -> None:
+        self.rows = None if keep is None else np.flatnonzero(keep)
+        self.nz: np.ndarray | None = None
+        sub = a_sp
+        if self.rows is not None:  # the nonzeros of the kept rows, column-major as CasADi's
+            m = sp.csc_matrix((np.arange(1.0, a_sp.nnz() + 1), a_sp.row(), a_sp.colind()),
+                              shape=a_sp.shape)[self.rows].tocsc()
+            m.sort_indices()
+            self.nz = m.data.astype(int) - 1
+            sub = casadi.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist())
+        self.f = casadi.conic("rti_qp", qpsol, {"h": h_sp, "a": sub}, qp_opts)
+        self.buf = _Buffer(self.f)
+        self.arg = {self.f.name_in(i): a for i, a in enumerate(self.buf.args)}
+        self.out = {self.f.name_out(i): r for i, r in enumerate(self.buf.res)}
 
 
 class RealTimeIteration:
@@ -93,16 +115,25 @@ class RealTimeIteration:
         self.compiled = lib is not None
         qp_data, fg = lib if lib is not None else (qp_data, fg)
         self._data, self._fg = _Buffer(qp_data), _Buffer(fg)
-        self.qp = casadi.conic("rti_qp", qpsol, {"h": self.h_sp, "a": self.a_sp}, qp_opts)
-        self._qp = _Buffer(self.qp)
-        self._qp_in = {self.qp.name_in(i): a for i, a in enumerate(self._qp.args)}
-        self._qp_out = {self.qp.name_out(i): r for i, r in enumerate(self._qp.res)}
+        self._qpsol, self._qp_opts = qpsol, qp_opts
+        self._qps: dict[bytes, _QP] = {}  # one QP per set of rows kept (built on first use)
+        self.qp = self._qp_for(None).f
         self._stats: dict[str, Any] = {}
 
+    def _qp_for(self, keep: np.ndarray | None) -> _QP:
+        """The QP over the constraint rows ``keep`` (None: every row), built once."""
+        key = b"" if keep is None else np.packbits(keep).tobytes()
+        if key not in self._qps:
+            self._qps[key] = _QP(self.h_sp, self.a_sp, keep, self._qpsol, self._qp_opts)
+        return self._qps[key]
+
     def __call__(self, *, x0: Any, p: Any, lbx: Any, ubx: Any, lbg: Any, ubg: Any,
-                 lam_x0: Any = None, lam_g0: Any = None) -> dict[str, np.ndarray]:
+                 lam_x0: Any = None, lam_g0: Any = None, keep_g: np.ndarray | None = None
+                 ) -> dict[str, np.ndarray]:
         """One RTI step from the guess ``x0`` (multipliers ``lam_g0`` in the Hessian; the
-        bound multipliers ``lam_x0`` enter no Hessian and are not needed)."""
+        bound multipliers ``lam_x0`` enter no Hessian and are not needed). ``keep_g``: the
+        constraint rows the QP keeps (the planner leaves out rows that cannot bind, a parked
+        NFZ slot's); the others get multiplier 0."""
         del lam_x0
         w0 = np.asarray(x0, float).ravel()
         wall, cpu = time.perf_counter, time.thread_time
@@ -112,15 +143,24 @@ class RealTimeIteration:
         d.args[2][:] = 0.0 if lam_g0 is None else np.asarray(lam_g0, float).ravel()
         d()
         h, grad, a, g0, _ = d.res
-        q = self._qp_in
-        q["h"][:], q["g"][:], q["a"][:] = h, grad, a
+        qp = self._qp_for(None if keep_g is None or keep_g.all() else keep_g)
+        q = qp.arg
+        q["h"][:], q["g"][:] = h, grad
         q["lbx"][:], q["ubx"][:] = np.asarray(lbx, float) - w0, np.asarray(ubx, float) - w0
-        q["lba"][:], q["uba"][:] = np.asarray(lbg, float) - g0, np.asarray(ubg, float) - g0
+        lba, uba = np.asarray(lbg, float) - g0, np.asarray(ubg, float) - g0
+        if qp.rows is None:
+            q["a"][:], q["lba"][:], q["uba"][:] = a, lba, uba
+        else:
+            q["a"][:], q["lba"][:], q["uba"][:] = a[qp.nz], lba[qp.rows], uba[qp.rows]
         t1, c1 = wall(), cpu()
-        self._qp()
+        qp.buf()
         t2, c2 = wall(), cpu()
-        st = self._qp.buf.stats()
-        w = w0 + self._qp_out["x"]
+        st = qp.buf.buf.stats()
+        w = w0 + qp.out["x"]
+        lam_g = qp.out["lam_a"].copy()
+        if qp.rows is not None:
+            lam_g = np.zeros(self.ng)
+            lam_g[qp.rows] = qp.out["lam_a"]
         fg = self._fg
         fg.args[0][:], fg.args[1][:] = w, d.args[1]
         t3, c3 = wall(), cpu()
@@ -134,7 +174,7 @@ class RealTimeIteration:
             "t_wall_nlp_derivs": (t1 - t0) + (t4 - t3), "t_proc_nlp_derivs": (c1 - c0) + (c4 - c3),
             "t_wall_QP": t2 - t1, "t_proc_QP": c2 - c1}
         return {"x": w, "f": fg.res[0].copy(), "g": fg.res[1].copy(),
-                "lam_x": self._qp_out["lam_x"].copy(), "lam_g": self._qp_out["lam_a"].copy()}
+                "lam_x": qp.out["lam_x"].copy(), "lam_g": lam_g}
 
     def stats(self) -> dict[str, Any]:
         """The last step's: ``success`` (the QP's), ``return_status`` (``Solve_Succeeded`` or
