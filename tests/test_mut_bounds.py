@@ -61,9 +61,9 @@ def test_search_by_hand_stops_at_the_tolerance() -> None:
 
 
 def test_search_default_shift_is_one() -> None:
-    # tol 0.02: after 3 boxes U = 0.04 and 0 < 0.04 − 0.02·max(0.04, 1) goes on (with a
+    # tol 0.025: after 3 boxes U = 0.04 and 0 < 0.04 − 0.025·max(0.04, 1) goes on (with a
     # shift of 2 it would stop there); after 5 boxes U = 0.0025 stops
-    res = lower_bound(Quadratic(0.3), 1.0, tol=0.02)
+    res = lower_bound(Quadratic(0.3), 1.0, tol=0.025)
     assert (res.boxes, res.status) == (5, "tol") and res.ub == pytest.approx(0.0025)
 
 
