@@ -116,16 +116,22 @@ def test_missing_file_and_directory(tmp_path):
 
 
 @pytest.mark.parametrize("case", ["negative speed", "unknown key", "start in NFZ", "nan"])
-def test_cli_bad_input_exit_2_one_line_no_outputs(tmp_path, cli, case):
+def test_cli_bad_input_exit_2_one_line_no_outputs(tmp_path, capsys, case):
+    """``mpctrack run`` through ``cli.main`` in this process (what ``python -m mpctrack``
+    runs; the subprocess entry point on bad files: test_fuzz_formulations)."""
+    from mpctrack.cli import main
+
     old, new, field = BAD[case]
     path = write(tmp_path, BASE.replace(old, new, 1))
     out = tmp_path / "out"
-    proc = cli("run", str(path), "--out", str(out))
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1, proc.stderr
+    capsys.readouterr()
+    rc = main(["run", str(path), "--out", str(out)])
+    stderr = capsys.readouterr().err
+    assert rc == 2
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
     assert lines[0].startswith(f"mpctrack: error: {path}: {field}: ")
-    assert "Traceback" not in proc.stderr
+    assert "Traceback" not in stderr
     assert not out.exists()
 
 
