@@ -37,14 +37,32 @@ def test_run_every_shipped_formulation(tmp_path, path, capsys):
     assert list(tmp_path.glob("*.png"))
 
 
-def test_bad_arguments_exit_2(cli, tmp_path):
-    for args in (["run", "demo-arena", "--seed", "-1"], ["run", "demo-arena", "--planner", "zz"],
-                 ["bench", "demo-arena", "--seeds", "0"], ["reproduce", "table-9.9"],
-                 ["frobnicate"]):
-        proc = cli(*args, "--out", str(tmp_path / "o")) if args[0] != "frobnicate" else cli(*args)
-        assert proc.returncode == 2, (args, proc.stderr)
-        assert len(proc.stderr.strip().splitlines()) == 1 and proc.stderr.startswith(
-            "mpctrack: error: "), proc.stderr
+def test_bad_arguments_exit_2(cli, tmp_path, capsys):
+    """Through ``cli.main`` in this process, and the last one through the real entry point
+    in a subprocess (its exit status and whole stderr, import-time output included)."""
+    from mpctrack.cli import main
+
+    def in_process(*args: str) -> tuple[int, str]:
+        capsys.readouterr()
+        rc = main(list(args))
+        return rc, capsys.readouterr().err
+
+    def subprocess(*args: str) -> tuple[int, str]:
+        proc = cli(*args)
+        return proc.returncode, proc.stderr
+
+    for run, args in ((in_process, ["run", "demo-arena", "--seed", "-1"]),
+                      (in_process, ["run", "demo-arena", "--planner", "zz"]),
+                      (in_process, ["bench", "demo-arena", "--seeds", "0"]),
+                      (in_process, ["reproduce", "table-9.9"]),
+                      (in_process, ["frobnicate"]),
+                      (subprocess, ["bench", "demo-arena", "--seeds", "0"]),
+                      (subprocess, ["frobnicate"])):
+        rc, stderr = run(*args, "--out", str(tmp_path / "o")) if args[0] != "frobnicate" \
+            else run(*args)
+        assert rc == 2, (args, stderr)
+        assert len(stderr.strip().splitlines()) == 1 and stderr.startswith(
+            "mpctrack: error: "), stderr
         assert not (tmp_path / "o").exists()
 
 
