@@ -329,3 +329,20 @@ def test_find_game_sets(good: Path, tmp_path: Path) -> None:
         find_game_sets([good, tmp_path / "none"])
     assert str(err.value) == f"{tmp_path / 'none'}: <file>: no such game set"
     assert find_game_sets([]) == []
+
+
+@pytest.mark.xfail(strict=True, reason="bug: np.load returns a member without the .npy "
+                   "header as raw bytes, which load_npz passes on; load_games then fails with "
+                   "AttributeError ('bytes' has no dtype) instead of one FormulationError line")
+def test_a_member_that_is_not_an_npy_array_is_one_line(good: Path) -> None:
+    import io
+    import zipfile
+
+    a = dict(np.load(good / ARRAYS))
+    with zipfile.ZipFile(good / ARRAYS, "w") as z:
+        for name, v in a.items():
+            buf = io.BytesIO()
+            np.save(buf, v)
+            z.writestr(f"{name}.npy", b"raw bytes, no header" if name == "t" else buf.getvalue())
+    e = refused(good)
+    assert (e.file, e.field) == (str(good / ARRAYS), "t")
