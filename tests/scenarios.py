@@ -577,7 +577,14 @@ def long_mission(kind: str, duration: float, directory: str, samples: int = 24,
     """Fly ``kind`` for ``duration`` s on :func:`long_world`, sampling the RSS at
     ``samples`` evenly spaced decisions (runs in a worker process). With ``fast_ms``,
     the mission stops after its first ``check_frac`` of decisions if their p95 is not
-    below ``fast_ms`` (the result then holds ``not_fast``: that p95)."""
+    below ``fast_ms`` (the result then holds ``not_fast``: that p95).
+
+    The objects alive before the flight (the imported modules, ~10⁵ of them) are moved to
+    the garbage collector's permanent generation for its duration (``gc.freeze``), so the
+    full collection before each RSS sample scans only what the mission made: 26 of them
+    cost ~0.2 s each otherwise, half the wall time of a one-hour mission. Frozen objects
+    are never freed, so this can only make the measured growth larger, never hide one."""
+    import gc
     import time
 
     from mpctrack import load_formulation
@@ -610,6 +617,8 @@ def long_mission(kind: str, duration: float, directory: str, samples: int = 24,
             return d
 
     sim.make_planners = lambda *a, **k: [(Sampler(p), i) for p, i in make(*a, **k)]
+    gc.collect()
+    gc.freeze()
     try:
         before = _rss()
         t0 = time.perf_counter()
@@ -619,6 +628,7 @@ def long_mission(kind: str, duration: float, directory: str, samples: int = 24,
         return {"kind": kind, "not_fast": slow.args[0], "checked": check}
     finally:
         sim.make_planners = make
+        gc.unfreeze()
     log = res.log
     log_bytes = sum(getattr(log, f).nbytes for f in vars(log))
     return {"kind": kind, "steps": len(log.t), "n_steps": form.n_steps, "wall_s": wall,
