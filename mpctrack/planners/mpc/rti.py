@@ -75,7 +75,8 @@ class _QP:
             m.sort_indices()
             self.nz = m.data.astype(int) - 1
             sub = casadi.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist())
-        self.f = casadi.conic("rti_qp", qpsol, {"h": h_sp, "a": sub}, qp_opts)
+        self.f = casadi.conic("rti_qp", qpsol, {"h": h_sp, "a": sub},
+                              {**qp_opts, "error_on_fail": True})
         self.buf = _Buffer(self.f)
         self.arg = {self.f.name_in(i): a for i, a in enumerate(self.buf.args)}
         self.out = {self.f.name_out(i): r for i, r in enumerate(self.buf.res)}
@@ -146,39 +147,45 @@ class RealTimeIteration:
         qp = self._qp_for(None if keep_g is None or keep_g.all() else keep_g)
         q = qp.arg
         q["h"][:], q["g"][:] = h, grad
-        q["lbx"][:], q["ubx"][:] = np.asarray(lbx, float) - w0, np.asarray(ubx, float) - w0
-        lba, uba = np.asarray(lbg, float) - g0, np.asarray(ubg, float) - g0
+        np.subtract(lbx, w0, out=q["lbx"])
+        np.subtract(ubx, w0, out=q["ubx"])
         if qp.rows is None:
-            q["a"][:], q["lba"][:], q["uba"][:] = a, lba, uba
+            q["a"][:] = a
+            np.subtract(lbg, g0, out=q["lba"])
+            np.subtract(ubg, g0, out=q["uba"])
         else:
-            q["a"][:], q["lba"][:], q["uba"][:] = a[qp.nz], lba[qp.rows], uba[qp.rows]
+            np.take(a, qp.nz, out=q["a"])
+            np.subtract(np.take(lbg, qp.rows), np.take(g0, qp.rows), out=q["lba"])
+            np.subtract(np.take(ubg, qp.rows), np.take(g0, qp.rows), out=q["uba"])
         t1, c1 = wall(), cpu()
-        qp.buf()
+        try:  # the QP raises on failure (error_on_fail): no stats to read on success
+            qp.buf()
+            status = None
+        except RuntimeError:
+            status = qp.buf.buf.stats().get("return_status", "failed")
         t2, c2 = wall(), cpu()
-        st = qp.buf.buf.stats()
         w = w0 + qp.out["x"]
-        lam_g = qp.out["lam_a"].copy()
-        if qp.rows is not None:
+        if qp.rows is None:
+            lam_g = qp.out["lam_a"].copy()
+        else:
             lam_g = np.zeros(self.ng)
             lam_g[qp.rows] = qp.out["lam_a"]
         fg = self._fg
         fg.args[0][:], fg.args[1][:] = w, d.args[1]
-        t3, c3 = wall(), cpu()
         fg()
-        t4, c4 = wall(), cpu()
-        ok = bool(st.get("success", False))
+        t3, c3 = wall(), cpu()
         self._stats = {
-            "success": ok, "iter_count": 1,
-            "return_status": "Solve_Succeeded" if ok else f"QP_{st.get('return_status', 'failed')}",
-            "qp_status": st.get("return_status"), "qp_iter_count": st.get("iter_count"),
-            "t_wall_nlp_derivs": (t1 - t0) + (t4 - t3), "t_proc_nlp_derivs": (c1 - c0) + (c4 - c3),
-            "t_wall_QP": t2 - t1, "t_proc_QP": c2 - c1}
+            "success": status is None, "iter_count": 1,
+            "return_status": "Solve_Succeeded" if status is None else f"QP_{status}",
+            "qp_status": status, "t_wall_nlp_derivs": (t1 - t0) + (t3 - t2),
+            "t_proc_nlp_derivs": (c1 - c0) + (c3 - c2), "t_wall_QP": t2 - t1,
+            "t_proc_QP": c2 - c1}
         return {"x": w, "f": fg.res[0].copy(), "g": fg.res[1].copy(),
                 "lam_x": qp.out["lam_x"].copy(), "lam_g": lam_g}
 
     def stats(self) -> dict[str, Any]:
         """The last step's: ``success`` (the QP's), ``return_status`` (``Solve_Succeeded`` or
-        ``QP_<the QP solver's status>``), ``iter_count`` 1, the QP's own status and iterations,
+        ``QP_<the QP solver's status>``), ``iter_count`` 1, the QP's own status on failure,
         and the wall/CPU times of the derivatives (``t_*_nlp_derivs``) and the QP."""
         return dict(self._stats)
 
