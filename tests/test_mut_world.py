@@ -1,0 +1,47 @@
+"""Issue 27: line of sight (World.line_of_sight, thesis 3.3) at the ends of the sight
+segment, where its prefilter lets a disc through whose closest approach to the infinite
+line lies behind the target or beyond the observer: the segment from the target (s = 0)
+to the observer (s = 1) decides, not its extensions; and a dome is tested when no
+cylinder is near."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mpctrack.world.world import DiscOccluders, World
+
+BOUNDS = np.array([-500.0, -500.0, 500.0, 500.0])
+TARGET = np.array([[0.0, 0.0]])
+
+
+def world(kind: str, centre: tuple, radius: float, height: float, **more) -> World:  # noqa: ANN003
+    occ = DiscOccluders(np.array([centre], float), np.array([radius]), np.array([height]))
+    return World(BOUNDS, **{("cylinders" if kind == "cylinder" else "domes"): occ}, **more)
+
+
+def test_a_cylinder_behind_the_target_does_not_block() -> None:
+    # centre (−3, −1), R 3.1: √10 = 3.16 m from the target, so the segment from (0, 0) to
+    # (100, 100) clears it; the line through them, extended behind the target to (−2, −2),
+    # passes √2 m from the centre (inside)
+    w = world("cylinder", (-3.0, -1.0), 3.1, 100.0)
+    assert w.line_of_sight(np.array([[100.0, 100.0, 50.0]]), TARGET).tolist() == [True]
+    # the same cylinder 0.1 m wider holds the target: blocked
+    w = world("cylinder", (-3.0, -1.0), 3.2, 100.0)
+    assert w.line_of_sight(np.array([[100.0, 100.0, 50.0]]), TARGET).tolist() == [False]
+
+
+def test_an_occluder_beyond_a_low_observer_does_not_block() -> None:
+    # the mirror image beyond the observer (100, 100) at 10 m, below the 40 m occluder
+    obs = np.array([[100.0, 100.0, 10.0]])
+    for kind in ("cylinder", "dome"):
+        w = world(kind, (103.0, 101.0), 3.1, 40.0)
+        assert w.line_of_sight(obs, TARGET).tolist() == [True], kind
+        w = world(kind, (103.0, 101.0), 3.5, 40.0)  # holds the observer: blocked
+        assert w.line_of_sight(obs, TARGET).tolist() == [False], kind
+
+
+def test_a_dome_is_tested_when_no_cylinder_is_near() -> None:
+    far = DiscOccluders(np.array([[-400.0, -400.0]]), np.array([5.0]), np.array([50.0]))
+    w = world("dome", (50.0, 50.0), 10.0, 100.0, cylinders=far)
+    assert w.line_of_sight(np.array([[100.0, 100.0, 50.0]]), TARGET).tolist() == [False]
+    assert w.line_of_sight(np.array([[100.0, -100.0, 50.0]]), TARGET).tolist() == [True]
