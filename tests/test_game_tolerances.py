@@ -340,3 +340,17 @@ def test_an_additive_row_payoff_and_the_residual() -> None:
     assert zero_sum_equivalent(almost, B_base, rtol) is not None
     with pytest.raises(ValueError, match="one shape"):
         zero_sum_equivalent(A2, np.zeros((2, 3)))
+
+
+def test_a_tiny_zero_sum_factor_is_measured_against_the_payoffs_norm() -> None:
+    """B = −c·A with A = 50·[[1, −1], [−1, 1]] (double-centred, ‖a‖ = 100, scale 50,
+    rtol 1e-9: the threshold c·‖a‖ ≤ 5e-8). c = 1e-9: c·‖a‖ = 1e-7 is above it, a genuine
+    zero-sum game (Z = A); c = 1e-10: 1e-8, within rounding of an additive B: refused."""
+    from mpctrack.games.solvers.strategic import zero_sum_equivalent
+
+    A = 50.0 * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    got = zero_sum_equivalent(A, -1e-9 * A)
+    assert got is not None
+    Z, c = got
+    assert c == pytest.approx(1e-9, rel=1e-12) and np.allclose(Z, A, rtol=0, atol=1e-12)
+    assert zero_sum_equivalent(A, -1e-10 * A) is None
