@@ -93,23 +93,34 @@ def test_rti_step_is_sqpmethods_one_full_step(form, o):
 
 
 def test_a_qp_stopped_unconverged_is_a_counted_failure(tmp_path):
-    """hpipm stops at its iteration limit on this QP (no obstacles, target 600 m to the
-    right): the RTI decision is a counted failure with the QP's status and flies the
-    fallback; one sqpmethod iteration returned that unconverged step as its answer, far
-    from the step of a QP solver that converges (piqp)."""
+    """piqp held to 2 iterations stops unconverged on this QP (no obstacles, target 600 m to
+    the right): the RTI decision is a counted failure with the QP's status and flies the
+    fallback; one sqpmethod iteration over the same QP solver returned that unconverged
+    step ("Maximum_Iterations_Exceeded", which RTI used to accept), an answer outside the
+    bank bounds. (hpipm stops unconverged here too, but crashed a test worker once.)"""
     form = _formulation(tmp_path, nfz=False, occluders=False)
     obs = _obs([0.0, 0.0, 0.0, 0.0], [0.0, -600.0])
-    pl = _planner(form, greedy_init=False, solver="rti", qpsol="hpipm")
+    short = {"error_on_fail": False, "piqp": {"max_iter": 2}}
+    pl = _planner(form, greedy_init=False, solver="rti")
+    sopts = pl._solver_opts(pl.opts)
+    pl.solver = RealTimeIteration(pl._nlp, "piqp", short, hess=sopts.get("hess_lag"),
+                                  compile=False)
     p = pl.plan(obs)
     assert p.info["status"].startswith("QP_") and p.info["solver_failures"] == 1, p.info
     assert p.info["fallback"] == "greedy" and abs(p.bank) <= pl.ac.bank_max
     assert pl.solver.stats()["success"] is False
     good = _planner(form, greedy_init=False, solver="rti").plan(obs)
     assert good.info["status"] == "Solve_Succeeded" and good.info["solver_failures"] == 0
-    old = _planner(form, greedy_init=False, solver="sqpmethod", qpsol="hpipm", max_iter=1)
-    q = old.plan(obs)
-    assert q.info["status"] == "Maximum_Iterations_Exceeded"  # what RTI used to accept
-    assert abs(q.bank - good.bank) > 0.1
+    old = casadi.nlpsol("old", "sqpmethod", pl._nlp, {**sopts, "max_iter": 1,
+                                                       "qpsol_options": short})
+    ref = _planner(form, greedy_init=False, solver="rti")
+    ref.solver = _OneSQPStep.__new__(_OneSQPStep)
+    ref.solver.f = Buffered(old)
+    q = ref.plan(obs)
+    assert ref.solver.f.stats()["return_status"] == "Maximum_Iterations_Exceeded"
+    # the old RTI took that step as its answer; it leaves the bank bounds (the check says so)
+    assert q.info["solver_status"] == "Solve_Succeeded", q.info
+    assert q.info["status"] == "violated:bounds" and q.info["solver_failures"] == 1
 
 
 @pytest.mark.parametrize("transcription", ["multiple-shooting", "single-shooting"])

@@ -10,6 +10,7 @@ Factories receive a :class:`mpctrack.sim.loop.Context` and the validated options
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib
 import importlib.util
@@ -102,12 +103,20 @@ _LOADED: set[str] = set()  # entry points already imported ("group:name=value")
 _PLUGINS: dict[str, str] = {}  # plugin reference → module name
 
 
+@functools.cache
+def _declared(group: str) -> tuple[metadata.EntryPoint, ...]:
+    """The entry points the installed distributions declare in ``group``, read once per
+    process (a scan of every distribution's metadata, ~16 ms, was paid on every registry
+    lookup); a distribution installed while the process runs is seen by the next one."""
+    return tuple(metadata.entry_points(group=group))
+
+
 def load_entry_points(group: str) -> None:
     """Import every module the installed distributions declare in ``group`` (once), after
     the plugins named in ``$MPCTRACK_PLUGINS``. A plugin that fails to import is bad input:
     one :class:`FormulationError` naming the entry point."""
     load_plugins(p for p in os.environ.get(PLUGINS_ENV, "").split(os.pathsep) if p)
-    for ep in metadata.entry_points(group=group):
+    for ep in _declared(group):
         key = f"{group}:{ep.name}={ep.value}"
         if key not in _LOADED:
             where = f"entry point {ep.name} = {ep.value!r} (group {group})"
