@@ -45,3 +45,12 @@ def test_a_dome_is_tested_when_no_cylinder_is_near() -> None:
     w = world("dome", (50.0, 50.0), 10.0, 100.0, cylinders=far)
     assert w.line_of_sight(np.array([[100.0, 100.0, 50.0]]), TARGET).tolist() == [False]
     assert w.line_of_sight(np.array([[100.0, -100.0, 50.0]]), TARGET).tolist() == [True]
+
+
+def test_a_sight_line_just_inside_an_occluders_edge_is_blocked() -> None:
+    # a horizontal sight line 1e-5 m inside the edge of a disc of R = 10 (q ≈ −2·R·1e-5 =
+    # −2e-4 m², far from rounding): blocked; 1e-5 m outside it: visible
+    w = world("cylinder", (0.0, 0.0), 10.0, 100.0)
+    for y, seen in ((10.0 - 1e-5, False), (10.0 + 1e-5, True)):
+        got = w.line_of_sight(np.array([[50.0, y, 50.0]]), np.array([[-50.0, y]]))
+        assert got.tolist() == [seen], y
