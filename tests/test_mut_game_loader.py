@@ -331,9 +331,6 @@ def test_find_game_sets(good: Path, tmp_path: Path) -> None:
     assert find_game_sets([]) == []
 
 
-@pytest.mark.xfail(strict=True, reason="bug: np.load returns a member without the .npy "
-                   "header as raw bytes, which load_npz passes on; load_games then fails with "
-                   "AttributeError ('bytes' has no dtype) instead of one FormulationError line")
 def test_a_member_that_is_not_an_npy_array_is_one_line(good: Path) -> None:
     import io
     import zipfile

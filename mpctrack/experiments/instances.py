@@ -310,6 +310,8 @@ def load_npz(path: Path) -> dict[str, np.ndarray]:
                 except ValueError:  # an object array: refused, never unpickled
                     raise FormulationError(file, name, "object arrays are not allowed "
                                                        "(data only)") from None
+                if not isinstance(arrays[name], np.ndarray):  # a member with no .npy header
+                    raise FormulationError(file, name, "not an .npy array (data only)")
     except FormulationError:
         raise
     except FileNotFoundError:
