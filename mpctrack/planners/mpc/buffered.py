@@ -20,6 +20,21 @@ import numpy as np
 ACCUMULATED = ("n_call_", "t_proc_", "t_wall_")  # stats the buffer's memory adds up
 
 
+def registered(f: casadi.Function) -> tuple[Any, Any, list[np.ndarray], list[np.ndarray]]:
+    """``f``'s FunctionBuffer, its evaluate callable, and one numpy array per input and per
+    output (their nonzeros, sparse ones too), registered with the buffer once."""
+    buf, evaluate = f.buffer()
+    args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+    res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+    for i, a in enumerate(args):
+        if a.size:
+            buf.set_arg(i, memoryview(a))
+    for i, r in enumerate(res):
+        if r.size:
+            buf.set_res(i, memoryview(r))
+    return buf, evaluate, args, res
+
+
 class Buffered:
     """``f`` evaluated through one FunctionBuffer (dense inputs and outputs only).
 
@@ -41,17 +56,9 @@ class Buffered:
         self.names_out = [f.name_out(i) for i in range(f.n_out())]
         self.defaults = [float(f.default_in(i)) for i in range(f.n_in())]
         self.shapes_out = [tuple(f.size_out(i)) for i in range(f.n_out())]
-        self._buf, self._eval = f.buffer()
+        self._buf, self._eval, self.args, self.res = registered(f)
         self._totals: dict[str, float] = {}
         self._keys: list[str] | None = None
-        self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
-        self.res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
-        for i, a in enumerate(self.args):
-            if a.size:
-                self._buf.set_arg(i, memoryview(a))
-        for i, r in enumerate(self.res):
-            if r.size:
-                self._buf.set_res(i, memoryview(r))
 
     def _set(self, i: int, value: Any) -> None:
         a = self.args[i]
@@ -95,4 +102,4 @@ class Buffered:
         return st
 
 
-__all__ = ["Buffered"]
+__all__ = ["Buffered", "registered"]

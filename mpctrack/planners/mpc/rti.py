@@ -32,6 +32,7 @@ import casadi
 import numpy as np
 import scipy.sparse as sp
 
+from mpctrack.planners.mpc.buffered import registered
 from mpctrack.planners.mpc.codegen import compiled_functions
 
 CONVEXIFY_MARGIN = 1e-7  # sqpmethod's default convexify_margin
@@ -44,15 +45,7 @@ class _Buffer:
 
     def __init__(self, f: casadi.Function) -> None:
         self.f = f
-        self.buf, self._eval = f.buffer()
-        self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
-        self.res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
-        for i, a in enumerate(self.args):
-            if a.size:
-                self.buf.set_arg(i, memoryview(a))
-        for i, r in enumerate(self.res):
-            if r.size:
-                self.buf.set_res(i, memoryview(r))
+        self.buf, self._eval, self.args, self.res = registered(f)
 
     def __call__(self) -> None:
         self._eval()
