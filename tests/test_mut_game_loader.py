@@ -342,4 +342,4 @@ def test_a_member_that_is_not_an_npy_array_is_one_line(good: Path) -> None:
             np.save(buf, v)
             z.writestr(f"{name}.npy", b"raw bytes, no header" if name == "t" else buf.getvalue())
     e = refused(good)
-    assert (e.file, e.field) == (str(good / ARRAYS), "t")
+    assert (e.file, e.field, e.reason) == (str(good / ARRAYS), "t", "not an .npy array (data only)")
