@@ -335,7 +335,6 @@ class NMPC(MPCProblem):
         elif opts.qpsol == "osqp":
             qp["osqp"] = {"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True,
                           "max_iter": 10000}
-        max_iter = min(opts.max_iter, 1) if opts.solver == "rti" else opts.max_iter
         eig = opts.eig_iter or (20000 if opts.transcription == "single-shooting" else 0)
         if eig:
             common["max_iter_eig"] = eig
@@ -343,7 +342,7 @@ class NMPC(MPCProblem):
             common["hess_lag"] = self._gn_hessian(self._nlp)
         else:
             common["convexify_strategy"] = opts.convexify
-        return {**common, "qpsol": opts.qpsol, "qpsol_options": qp, "max_iter": max_iter,
+        return {**common, "qpsol": opts.qpsol, "qpsol_options": qp, "max_iter": opts.max_iter,
                 "tol_pr": 10 * opts.tol,
                 "tol_du": 100 * opts.tol, "print_header": False, "print_iteration": False,
                 "print_status": False, "error_on_fail": False}
