@@ -90,31 +90,44 @@ class NFZGuard:
         c = len(hold_banks)
         s = np.repeat(state[None], c, axis=0)
         gust = self.gust_max  # clearance owed to the worst gust drift, per second ahead
-        worst_hold = np.full(c, np.inf)
+        # the rollouts step one sample at a time; their clearances are taken in one call
+        # per phase (the same numbers: each point's distance and the least over samples
+        # are computed element by element either way)
+        hold_xy, owed = [], []
         for j in range(self.n_hold):
             s = ac.step_array(s, hold_banks, dt)
-            worst_hold = np.minimum(worst_hold, self.world.nfz_clearance(s[:, :2])
-                                    - gust * (j + 1) * dt)
+            hold_xy.append(s[:, :2])
+            owed.append(gust * (j + 1) * dt)
+        worst_hold = self._least(hold_xy, owed, c)
         t_hold = self.n_hold * dt
         # both sides in one (2c,) batch, rows [:c] left (−φ_max), [c:] right (+φ_max): numpy
         # works element by element, so each row's numbers equal a one-side rollout's
         e = np.concatenate([s, s])
         cmd = np.repeat([-ac.bank_max, ac.bank_max], c)
-        worst = np.full(2 * c, np.inf)
+        esc_xy, owed = [], []
         for j in range(self.n_roll):
             e = ac.step_array(e, cmd, dt)
-            worst = np.minimum(worst, self.world.nfz_clearance(e[:, :2])
-                               - gust * (t_hold + (j + 1) * dt))
+            esc_xy.append(e[:, :2])
+            owed.append(gust * (t_hold + (j + 1) * dt))
         t_roll = t_hold + self.n_roll * dt
         for j in range(self.n_loop):
             e = ac.step_array(e, cmd, self.loop_dt)
-            worst = np.minimum(worst, self.world.nfz_clearance(e[:, :2])
-                               - gust * (t_roll + (j + 1) * self.loop_dt))
+            esc_xy.append(e[:, :2])
+            owed.append(gust * (t_roll + (j + 1) * self.loop_dt))
+        worst = self._least(esc_xy, owed, 2 * c)
         best_escape = np.maximum(worst[:c], worst[c:])
         if self.upwind is not None:
             up = self._upwind_escape(np.concatenate([s, s]), np.repeat([-1.0, 1.0], c), t_hold)
             best_escape = np.maximum(best_escape, np.maximum(up[:c], up[c:]))
         return np.minimum(worst_hold, best_escape)
+
+    def _least(self, xy: list[np.ndarray], owed: list[float], c: int) -> np.ndarray:
+        """min over samples j of clearance(xy[j]) − owed[j], per row (c,); +inf without
+        samples."""
+        if not xy:
+            return np.full(c, np.inf)
+        clear = self.world.nfz_clearance(np.stack(xy)) - np.array(owed)[:, None]
+        return clear.min(axis=0)
 
     def _upwind_escape(self, s: np.ndarray, side: np.ndarray, t_hold: float) -> np.ndarray:
         """Min clearance of the escape that rolls to ``side``·φ_max (one side ±1 per row),
@@ -122,10 +135,11 @@ class NFZGuard:
         that nulls the heading error within one sample), over the same time as the circle
         escapes."""
         ac, dt, gust = self.ac, self.dt, self.gust_max
-        e, worst = s.copy(), np.full(len(s), np.inf)
+        e = s.copy()
         turning = np.ones(len(s), bool)
         t = t_hold
         steps = [dt] * self.n_roll + [self.loop_dt] * self.n_loop
+        xy, owed = [], []
         for h in steps:
             err = np.remainder(self.upwind - e[:, 2] + math.pi, 2 * math.pi) - math.pi
             # done turning once the heading error is within one sample's full-bank turn
@@ -134,8 +148,9 @@ class NFZGuard:
             hold = np.clip(np.arctan(-ac.speed * err / (h * ac.g)), -ac.bank_max, ac.bank_max)
             e = ac.step_array(e, np.where(turning, side * ac.bank_max, hold), h)
             t += h
-            worst = np.minimum(worst, self.world.nfz_clearance(e[:, :2]) - gust * t)
-        return worst
+            xy.append(e[:, :2])
+            owed.append(gust * t)
+        return self._least(xy, owed, len(s))
 
     def filter(self, state: np.ndarray, bank_cmd: float) -> tuple[float, bool]:
         """The command to fly and whether it differs from ``bank_cmd``."""

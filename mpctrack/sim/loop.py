@@ -156,17 +156,27 @@ def _as_banks(decision: Decision, idx: tuple[int, ...]) -> np.ndarray:
 
 def _arc_clearance(world: Any, states: np.ndarray, banks: np.ndarray,
                    aircraft: tuple[DubinsAircraft, ...], dt: float,
-                   wind: np.ndarray | None = None) -> np.ndarray:
-    """Least NFZ clearance along each UAV's arc for this tick (n,); ``wind`` (n, 2)."""
+                   wind: np.ndarray | None = None,
+                   fractions: dict[int, tuple[np.ndarray, ...]] | None = None
+                   ) -> np.ndarray:
+    """Least NFZ clearance along each UAV's arc for this tick (n,); ``wind`` (n, 2).
+    ``fractions``: a cache of the sample fractions, times and a point buffer by sample
+    count (a run's ticks reuse a few counts; ``np.linspace`` would rebuild the same
+    arrays)."""
     out = np.empty(len(states))
+    cache = {} if fractions is None else fractions
     for i, (s, b, ac) in enumerate(zip(states, banks, aircraft, strict=True)):
         speed = ac.speed if wind is None else ac.speed + float(np.hypot(*wind[i]))
         m = max(1, math.ceil(speed * dt / ARC_SAMPLE_M))
-        frac = np.linspace(0.0, 1.0, m + 1)
-        x, y, _ = arc_step(s[0], s[1], s[2], turn_rate(b, ac.speed, ac.g), ac.speed, dt * frac)
+        if m not in cache:
+            frac = np.linspace(0.0, 1.0, m + 1)
+            cache[m] = frac, dt * frac, np.empty((m + 1, 2))
+        frac, tau, xy = cache[m]
+        x, y, _ = arc_step(s[0], s[1], s[2], turn_rate(b, ac.speed, ac.g), ac.speed, tau)
         if wind is not None:  # air-relative arc plus the drift
             x, y = x + wind[i, 0] * dt * frac, y + wind[i, 1] * dt * frac
-        out[i] = float(np.min(world.nfz_clearance(np.stack([x, y], axis=-1))))
+        xy[:, 0], xy[:, 1] = x, y
+        out[i] = float(world.nfz_clearance(xy).min())
     return out
 
 
@@ -204,6 +214,7 @@ def simulate(formulation: Formulation, planner: str | PlannerSpec | None = None,
     statuses: Counter[str] = Counter()
     d = 0
     has_nfz = world.has_nfz
+    fractions: dict[int, tuple[np.ndarray, ...]] = {}  # _arc_clearance's samples
     has_occluders = world.n_occluders > 0
     observers = np.empty((n, 3))
     observers[:, 2] = altitude
@@ -212,10 +223,11 @@ def simulate(formulation: Formulation, planner: str | PlannerSpec | None = None,
         t = k * dt
         tstate = target.state
         # 1 sense
-        observers[:, :2] = states[:, :2]
-        los = world.line_of_sight(observers, tstate[None, :2])
         vis = np.array([cam.sees(states[i], altitude[i], tstate[:2]) for i, cam in
-                        enumerate(cameras)]) & los
+                        enumerate(cameras)], dtype=bool)
+        if has_occluders and vis.any():  # the line of sight of the UAVs whose camera sees
+            observers[:, :2] = states[:, :2]
+            vis[vis] = world.line_of_sight(observers[vis], tstate[None, :2])
         team = bool(vis.any())
         if perception is None:  # full information (the thesis's assumption, 5.1)
             told_vis, told = vis, team
@@ -258,7 +270,8 @@ def simulate(formulation: Formulation, planner: str | PlannerSpec | None = None,
                             for i, ac in enumerate(aircraft)])
         w = None if wind is None else wind.sample(states)
         if has_nfz:
-            log.clearance[k] = _arc_clearance(world, states, applied, aircraft, dt, w)
+            log.clearance[k] = _arc_clearance(world, states, applied, aircraft, dt, w,
+                                              fractions)
         if has_occluders and log.obstacle_clearance is not None:  # V_is flags (5.5.1)
             log.obstacle_clearance[k] = world.occluder_clearance(states[:, :2])
         log.t[k] = t

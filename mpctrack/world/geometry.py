@@ -27,9 +27,11 @@ def min_convex_quadratic(
     The minimiser of a convex parabola on an interval is the vertex clipped to it; with
     ``a = 0`` the parabola is a line and the minimum sits at an end.
     """
-    a, b, c = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float), np.asarray(c, float))
+    # elementwise throughout: the arguments broadcast in each operation (no copies made)
+    a, b, c = np.asarray(a, float), np.asarray(b, float), np.asarray(c, float)
+    convex = a > 0
     with np.errstate(divide="ignore", invalid="ignore"):
-        vertex = np.where(a > 0, -b / (2.0 * np.where(a > 0, a, 1.0)), np.where(b > 0, lo, hi))
+        vertex = np.where(convex, -b / (2.0 * np.where(convex, a, 1.0)), np.where(b > 0, lo, hi))
     s = np.clip(vertex, lo, hi)
     return (a * s + b) * s + c
 

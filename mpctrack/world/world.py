@@ -15,6 +15,8 @@ occluder (its boundary included).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
 
 import networkx as nx
 import numpy as np
@@ -36,20 +38,27 @@ class DiscOccluders:
 
 
 def signed_distance(xy: np.ndarray, discs: tuple[tuple[np.ndarray, np.ndarray], ...],
-                    polygons: tuple[shapely.Polygon, ...]) -> np.ndarray:
+                    polygons: tuple[shapely.Polygon, ...],
+                    boundaries: tuple[shapely.Geometry, ...] | None = None) -> np.ndarray:
     """Signed distance from points ``xy`` (..., 2) to the nearest of a set of discs
-    ``(centers (k, 2), radii (k,))`` and polygons: negative inside, ``+inf`` if none."""
+    ``(centers (k, 2), radii (k,))`` and polygons: negative inside, ``+inf`` if none.
+    ``boundaries``: the polygons' boundaries when the caller keeps them (``.boundary``
+    builds a new geometry at every access)."""
     xy = np.asarray(xy, dtype=float)
     out = np.full(xy.shape[:-1], np.inf)
+    x, y = xy[..., 0, None], xy[..., 1, None]
     for centers, radii in discs:
         if len(radii):
-            d = np.linalg.norm(xy[..., None, :] - centers, axis=-1) - radii
-            out = np.minimum(out, d.min(axis=-1))
+            # |p − c| as √(dx² + dy²): the numbers of np.linalg.norm(p − c, axis=-1) (the
+            # same products and sum of two terms) without its overhead
+            dx, dy = x - centers[:, 0], y - centers[:, 1]
+            out = np.minimum(out, (np.sqrt(dx * dx + dy * dy) - radii).min(axis=-1))
     if polygons:
         flat = xy.reshape(-1, 2)
         pts = shapely.points(flat)
-        for poly in polygons:
-            d = shapely.distance(pts, poly.boundary)
+        edges = boundaries if boundaries is not None else [p.boundary for p in polygons]
+        for poly, edge in zip(polygons, edges, strict=True):
+            d = shapely.distance(pts, edge)
             inside = shapely.contains_xy(poly, flat[:, 0], flat[:, 1])
             out = np.minimum(out, np.where(inside, -d, d).reshape(out.shape))
     return out
@@ -82,13 +91,26 @@ class World:
         *not* subtracted: clearance < ``nfz_margin`` is a thesis "flag" (5.5.1), < 0 an
         incursion.
         """
-        return signed_distance(xy, ((self.nfz_centers, self.nfz_radii),), self.nfz_polygons)
+        return signed_distance(xy, *self._nfz)
+
+    @cached_property
+    def _nfz(self) -> tuple[Any, ...]:
+        """The arguments of :func:`signed_distance` for the NFZs, built once."""
+        return (((np.asarray(self.nfz_centers, float).reshape(-1, 2),
+                  np.asarray(self.nfz_radii, float)),),
+                tuple(self.nfz_polygons), tuple(p.boundary for p in self.nfz_polygons))
 
     def occluder_clearance(self, xy: np.ndarray) -> np.ndarray:
         """Signed ground distance from ``xy`` (..., 2) to the nearest occluder footprint
         (negative inside one, ``+inf`` without occluders)."""
-        return signed_distance(xy, ((self.cylinders.centers, self.cylinders.radii),
-                                    (self.domes.centers, self.domes.radii)), self.prisms)
+        return signed_distance(xy, *self._occluders)
+
+    @cached_property
+    def _occluders(self) -> tuple[Any, ...]:
+        """The arguments of :func:`signed_distance` for the occluder footprints."""
+        discs = tuple((np.asarray(o.centers, float).reshape(-1, 2), np.asarray(o.radii, float))
+                      for o in (self.cylinders, self.domes))
+        return discs, tuple(self.prisms), tuple(p.boundary for p in self.prisms)
 
     def nfz_discs(self) -> tuple[np.ndarray, np.ndarray]:
         """All NFZs as discs ``(centers (k,2), radii (k,))`` for potential-field costs.
@@ -123,6 +145,21 @@ class World:
         return (np.concatenate(centers).reshape(-1, 2), np.concatenate(radii),
                 np.concatenate(heights))
 
+    @cached_property
+    def _disc_occluders(self) -> tuple[tuple[Any, ...], ...]:
+        """Per non-empty disc-occluder kind, built once for :meth:`line_of_sight`: (is a
+        dome, centre x (m,), centre y (m,), radii, radii², heights, max |coordinate| any
+        point of a disc reaches)."""
+        out = []
+        for occ, dome in ((self.cylinders, False), (self.domes, True)):
+            if len(occ):
+                cen = np.asarray(occ.centers, dtype=float).reshape(-1, 2)
+                rad = np.asarray(occ.radii, dtype=float)
+                out.append((dome, np.ascontiguousarray(cen[:, 0]), np.ascontiguousarray(cen[:, 1]),
+                            rad, rad ** 2, np.asarray(occ.heights, dtype=float),
+                            float(np.abs(cen).max() + rad.max())))
+        return tuple(out)
+
     def line_of_sight(self, observers: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """Exact visibility of ground targets from observers at altitude.
 
@@ -142,8 +179,11 @@ class World:
         obs = np.asarray(observers, dtype=float)
         tgt = np.asarray(targets, dtype=float)
         shape = np.broadcast_shapes(obs.shape[:-1], tgt.shape[:-1])
-        obs = np.broadcast_to(obs, shape + (3,)).reshape(-1, 3)
-        tgt = np.broadcast_to(tgt, shape + (2,)).reshape(-1, 2)
+        if obs.shape[:-1] != shape:
+            obs = np.broadcast_to(obs, shape + (3,))
+        if tgt.shape[:-1] != shape:
+            tgt = np.broadcast_to(tgt, shape + (2,))
+        obs, tgt = obs.reshape(-1, 3), tgt.reshape(-1, 2)
         blocked = np.zeros(len(tgt), dtype=bool)
         d = obs[:, :2] - tgt  # (n, 2) horizontal direction target → observer
         h = obs[:, 2]
@@ -156,30 +196,30 @@ class World:
         # Each evaluated pair runs the same float operations as the full (n, m) test.
         lo = np.minimum(tgt, obs[:, :2])
         hi = np.maximum(tgt, obs[:, :2])
-        for occ, dome in ((self.cylinders, False), (self.domes, True)):
-            if not len(occ) or not len(tgt):
-                continue
-            cen, rad = occ.centers, occ.radii
-            x = max(float(hi.max()), -float(lo.min()), float(np.abs(cen).max() + rad.max()))
-            reach = rad + rounding_tol(x)  # X bounds every |coordinate| (lo ≤ hi)
-            near = ((lo[:, None, 0] <= cen[None, :, 0] + reach)
-                    & (hi[:, None, 0] >= cen[None, :, 0] - reach)
-                    & (lo[:, None, 1] <= cen[None, :, 1] + reach)
-                    & (hi[:, None, 1] >= cen[None, :, 1] - reach))
+        if len(tgt) and self._disc_occluders:
+            x_seg = max(float(hi.max()), -float(lo.min()))
+            lo_x, lo_y, hi_x, hi_y = lo[:, 0, None], lo[:, 1, None], hi[:, 0, None], hi[:, 1, None]
+            tx, ty, dx, dy = tgt[:, 0], tgt[:, 1], d[:, 0], d[:, 1]
+        for dome, cx, cy, rad, r2_all, heights, x_occ in self._disc_occluders:
+            if not len(tgt):
+                break
+            reach = rad + rounding_tol(max(x_seg, x_occ))  # X bounds every |coordinate|
+            near = ((lo_x <= cx + reach) & (hi_x >= cx - reach)
+                    & (lo_y <= cy + reach) & (hi_y >= cy - reach))
             n_i, m_i = np.nonzero(near)
             if not len(n_i):
                 continue
-            rel = tgt[n_i] - cen[m_i]  # (p, 2)
-            dn = d[n_i]
-            b = 2.0 * (rel[:, 0] * dn[:, 0] + rel[:, 1] * dn[:, 1])
-            c = rel[:, 0] * rel[:, 0] + rel[:, 1] * rel[:, 1]
-            r2 = (rad ** 2)[m_i]
+            rel_x, rel_y = tx[n_i] - cx[m_i], ty[n_i] - cy[m_i]  # target − centre, (p,)
+            dn_x, dn_y = dx[n_i], dy[n_i]
+            b = 2.0 * (rel_x * dn_x + rel_y * dn_y)
+            c = rel_x * rel_x + rel_y * rel_y
+            r2 = r2_all[m_i]
             if dome:
-                a = dd[n_i] / r2 + (h[n_i] / occ.heights[m_i]) ** 2
+                a = dd[n_i] / r2 + (h[n_i] / heights[m_i]) ** 2
                 q = min_convex_quadratic(a, b / r2, c / r2 - 1.0, 0.0, 1.0)
             else:
                 with np.errstate(divide="ignore"):
-                    s_top = np.minimum(1.0, occ.heights[m_i] / h[n_i])
+                    s_top = np.minimum(1.0, heights[m_i] / h[n_i])
                 q = min_convex_quadratic(dd[n_i], b, c - r2, 0.0, s_top)
             blocked[n_i[q <= 0.0]] = True
         for poly, height in zip(self.prisms, self.prism_heights, strict=True):
