@@ -29,7 +29,7 @@ from pathlib import Path
 
 import mpctrack
 import mpctrack.games.board as board_games
-import mpctrack.planners.board as board_planners
+import mpctrack.planners.board_model as board_planners
 from mpctrack.sim.loop import simulate
 from mpctrack.world.world import World
 

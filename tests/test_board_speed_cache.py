@@ -1,6 +1,6 @@
 """The arena-wide strategy-shadow store (games.board.ShadowPairs) gives, for every board,
 the bit-identical matrix strategy_shadow computes from scratch; a planner run with it gives
-the same log as one without (planners.board.PAIR_CACHE)."""
+the same log as one without (planners.board_model.PAIR_CACHE)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import mpctrack
-import mpctrack.planners.board as board_planners
+import mpctrack.planners.board_model as board_planners
 from mpctrack.dynamics.camera import Camera
 from mpctrack.games.board import Board, ShadowPairs, strategy_shadow
 from mpctrack.sim.loop import simulate

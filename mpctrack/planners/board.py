@@ -52,238 +52,42 @@ and for two pursuers (``multi_uav``, thesis 6.6), on the team payoff V_team (6.7
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 
 from mpctrack.games import (
-    GameSolverError,
     cooperative_nash,
     hierarchical_utility_max,
     local_minimax,
     minimax_one_ply,
     pareto_joint,
+    sample_mixed,
     tabu_search,
     utility_max,
 )
-from mpctrack.games.board import (
-    Board,
-    ShadowPairs,
-    astar,
-    nearest_passable,
-    nfz_map,
-    proximity_matrix,
-    shadow_map,
-    strategy_shadow,
-)
 from mpctrack.games.payoffs import (
     BoardGame,
-    EvaderWeights,
-    PursuerWeights,
-    board_equilibrium,
-    build_game,
     evader_matrix,
-    evader_utility,
     pursuer_matrix,
     team_matrix,
     zero_sum_factor,
     zero_sum_matrix,
 )
+from mpctrack.games.solvers._checks import argmax
 from mpctrack.games.solvers.strategic import least_regret_profile, play_equilibrium
 from mpctrack.interfaces import Context, Decision, Observation
-from mpctrack.planners.reactive.guidance import l1_bank_to_point
-from mpctrack.planners.safety import GuardOptions, guarded, make_guard
-from mpctrack.problem.config import ConfigValueError, option
+from mpctrack.planners.board_model import (
+    BoardModel,
+    BoardOptions,
+    CellRealiser,
+    _cached,
+    _equilibrium,
+    _orbit_radius,
+    _safe_goal,
+)
+from mpctrack.problem.config import ConfigValueError
 from mpctrack.problem.registry import register_planner
-
-SHADOW_CACHE = 64  # boards whose strategy shadow matrix a planner keeps
-PAIR_CACHE = True  # also keep its entries arena-wide by cell pair (ShadowPairs; same numbers)
-
-
-@dataclass(frozen=True)
-class BoardOptions(GuardOptions, PursuerWeights, EvaderWeights):
-    """Options of the board-game planners (thesis 6.2–6.7). The evader weights are the
-    pursuer's model of the evader's payoff (used by minimax and Nash)."""
-
-    cell_size: float = option("cell side, m (6.9.2: about 5 m)", gt=0, default=5.0)
-    cells: int = option("cells per board side (10×10 = 100 cells, Fig. 6.16)", ge=2, le=60,
-                        default=10)
-    orbit_radius: float | None = option(
-        "strategy realised as an orbit of this radius, m (default 1.25·ρ_min; 0 = point "
-        "observer over the cell)", ge=0, default=None)
-    orbit_samples: int = option("observers per orbit in the shadow matrix", ge=1, le=64,
-                                default=6)
-    replan_s: float = option("game decision period, s (choice)", gt=0, default=1.0)
-    lookahead: float = option("L1 aim distance along the A* route, m", gt=0, default=15.0)
-    camera_shadow: bool = option(
-        "restrict the shadow maps by the camera's capture zone (Fig. 6.5)", default=True)
-    nash_fallback: Literal["epsilon", "minimax", "utility"] = option(
-        "board-nash: rule when no pure equilibrium is found — the least-regret pure "
-        "profile (ε-equilibrium), one-ply minimax or utility max",
-        default="epsilon")
-    tabu_steps: int | None = option(
-        "board-nash / coop-nash: tabu step budget (default 10·(m+n))", ge=1, default=None)
-    tabu_evals: int | None = option(
-        "board-nash / coop-nash: payoff evaluation budget (default none)", ge=1, default=None)
-    mixed_solver: Literal["double-oracle", "lp"] = option(
-        "board-mixed: double oracle (HiGHS) or one cvxpy LP", default="double-oracle")
-    mixed_play: Literal["sample", "best-response"] = option(
-        "board-mixed / team-mixed: sample the pursuer's equilibrium mix, or play the best "
-        "response to the evader's equilibrium mix (lowest cell on ties)", default="sample")
-    depth: int = option("board-local-minimax: plies", ge=1, le=6, default=2)
-
-    def __post_init__(self) -> None:
-        PursuerWeights.__post_init__(self)
-        EvaderWeights.__post_init__(self)
-        if self.cells * self.cell_size > 2000:
-            raise ConfigValueError("cells", "board wider than 2 km")
-
-
-# ------------------------------------------------------------------ realisation
-
-
-class CellRealiser:
-    """Thesis 6.7 for one UAV: A* route to the chosen cell, L1 law, NFZ guard.
-
-    Near the chosen cell it orbits it, in the sense the UAV is already turning (the
-    shadow matrix assumes clockwise orbits, which only a limited-FOV camera notices).
-    """
-
-    def __init__(self, ctx: Context, opts: BoardOptions, uav: int, orbit: float) -> None:
-        self.k = uav
-        self.ac = ctx.aircraft[uav]
-        self.g = ctx.formulation.sim.g
-        self.guard = make_guard(ctx, opts, uav)
-        self.lookahead = opts.lookahead
-        self.orbit = orbit
-        self.board: Board | None = None
-        self.goal = -1
-        self.passable: np.ndarray | None = None
-        self._route: tuple[int, list[int] | None] = (-2, None)
-        self.fallbacks = 0
-
-    def current_strategy(self, board: Board, state: np.ndarray) -> int:
-        """The cell being played on ``board``: the current goal while the UAV orbits
-        it, else the cell under the UAV (nearest board cell when off the board)."""
-        if self.board is not None and self.goal >= 0:
-            goal_xy = self.board.centre_of(self.goal)
-            k = board.cell_of(goal_xy)
-            if k >= 0 and np.hypot(*(state[:2] - goal_xy)) <= self.orbit + self.lookahead:
-                return k
-        return board.cell_of(state[:2], clip=True)
-
-    def set_goal(self, board: Board, goal: int, passable: np.ndarray) -> None:
-        self.board, self.goal, self.passable = board, int(goal), passable
-        self._route = (-2, None)
-
-    def _route_from(self, cell: int) -> list[int] | None:
-        if self._route[0] != cell:
-            route = astar(self.board, self.passable, cell, self.goal)
-            if route is None:
-                self.fallbacks += 1  # no clear route: aim straight, the guard keeps it safe
-            self._route = (cell, route)
-        return self._route[1]
-
-    def aim(self, state: np.ndarray) -> tuple[np.ndarray, str]:
-        """The point the L1 law steers to, and the mode."""
-        goal_xy = self.board.centre_of(self.goal)
-        p = state[:2]
-        rel = p - goal_xy
-        d = float(np.hypot(*rel))
-        if self.orbit > 0 and d < self.orbit + 0.5 * self.lookahead:
-            # carrot on the orbit, ahead in the current sense of rotation
-            vel = np.array([math.cos(state[2]), math.sin(state[2])])
-            sense = -1.0 if rel[0] * vel[1] - rel[1] * vel[0] < 0 else 1.0
-            theta = math.atan2(rel[1], rel[0]) + sense * min(self.lookahead / self.orbit,
-                                                              math.pi / 2)
-            return goal_xy + self.orbit * np.array([math.cos(theta), math.sin(theta)]), "orbit"
-        cell = self.board.cell_of(p)
-        if cell < 0 or cell == self.goal:
-            return goal_xy, "direct"
-        route = self._route_from(cell)
-        if route is None:
-            return goal_xy, "direct"
-        for k in route[1:]:
-            c = self.board.centre_of(k)
-            if np.hypot(*(c - p)) >= self.lookahead:
-                return c, "route"
-        return goal_xy, "route"
-
-    def bank(self, state: np.ndarray, fallback_xy: np.ndarray) -> tuple[float, int, str]:
-        """``(bank, guard overrides, mode)``."""
-        if self.board is None:
-            aim, mode = fallback_xy, "direct"
-        else:
-            aim, mode = self.aim(state)
-        bank = l1_bank_to_point(state, self.ac.speed, aim, self.g, self.ac.bank_max)
-        bank, over = guarded(self.guard, state, bank)
-        return bank, over, mode
-
-
-# ----------------------------------------------------------------- discretisation
-
-
-class BoardModel:
-    """Builds the board and its cell matrices around the evader's last seen position,
-    caching the strategy shadow matrix by board position (the world is static). For a
-    team, the first commanded UAV's altitude, camera and orbit stand for both."""
-
-    def __init__(self, ctx: Context, opts: BoardOptions, orbit: float) -> None:
-        self.opts, self.world = opts, ctx.world
-        self.altitude = ctx.formulation.uavs[ctx.uav].altitude
-        self.camera = ctx.cameras[ctx.uav] if opts.camera_shadow else None
-        self.orbit = orbit
-        self._prox: np.ndarray | None = None
-        self._shadow: dict[tuple, np.ndarray] = {}
-        # the heading a point observer arrives with matters only to a limited-FOV camera
-        fov = self.camera is not None and self.camera.cfg.kind != "disk"
-        self.cacheable = not (fov and orbit == 0)
-        self.pairs = ShadowPairs(self.world, self.altitude, self.camera, orbit, opts.orbit_samples,
-                                 opts.cells, opts.cells) if PAIR_CACHE and self.cacheable else None
-
-    def game(self, target_xy: np.ndarray, uav_xy: np.ndarray) -> BoardGame:
-        o = self.opts
-        board = Board.around(target_xy, o.cell_size, o.cells)
-        shadow = self.pairs.shadow(board) if self.pairs is not None else (  # by cell pair
-            self._shadow.get(board.key) if self.cacheable else None)
-        if shadow is None:
-            shadow = strategy_shadow(board, self.world, self.altitude, self.camera, self.orbit,
-                                     o.orbit_samples, uav_xy)
-            if self.cacheable:
-                if len(self._shadow) >= SHADOW_CACHE:
-                    self._shadow.pop(next(iter(self._shadow)))
-                self._shadow[board.key] = shadow
-        if self._prox is None:
-            self._prox = proximity_matrix(board)
-        return build_game(board, self.world, self.altitude, orbit_radius=self.orbit,
-                          shadow=shadow, proximity=self._prox, evader_anchor=o.e_anchor)
-
-    def evader_view(self, game: BoardGame, uav_states: np.ndarray) -> np.ndarray:
-        """The evader's utility (6.16) of each cell against the UAVs' actual states
-        (``uav_states`` (4,) or (n, 4)), hiding from line of sight (6.1)."""
-        s = np.atleast_2d(uav_states)
-        hidden = shadow_map(game.board, self.world, s, np.full(len(s), self.altitude))
-        return evader_utility(game, hidden.prod(axis=0), s[:, :2], self.opts)
-
-    def passable(self, board: Board) -> np.ndarray:
-        """Cells the UAV may fly over on its route (NFZ-free squares, margin included)."""
-        return nfz_map(board, self.world) == 0
-
-
-def _orbit_radius(ctx: Context, opts: BoardOptions, uav: int) -> float:
-    if opts.orbit_radius is not None:
-        return opts.orbit_radius
-    return 1.25 * ctx.aircraft[uav].rho_min
-
-
-def _safe_goal(game: BoardGame, goal: int) -> tuple[int, int]:
-    """The chosen cell, or the nearest one whose orbit is clear of NFZs: (cell, fallback)."""
-    if not game.nfz[goal]:
-        return goal, 0
-    alt = nearest_passable(game.board, game.nfz == 0, goal)
-    return (goal, 0) if alt is None else (alt, 1)
-
 
 # ------------------------------------------------------------------ one pursuer
 
@@ -304,34 +108,33 @@ class BoardPlanner:
 
     def _choose(self, game: BoardGame, state: np.ndarray, i_now: int, j_now: int
                 ) -> tuple[int, dict[str, Any]]:
-        A = pursuer_matrix(game, self.opts)
+        o, memo = self.opts, self.model.memo(game)
+        A = _cached(memo, "A", lambda: pursuer_matrix(game, o))
         rule = self.rule
         info: dict[str, Any] = {}
         if rule == "mixed":
-            try:
-                o = self.opts
-                x, y, value, method = board_equilibrium(game, A, o, o, self.zero_sum,
-                                                        o.mixed_solver)
+            eq = _cached(memo, "mixed", lambda: _equilibrium(game, A, o, self.zero_sum))
+            if eq is not None:
+                x, y, value, method = eq
                 info.update(status="mixed" + "-bimatrix" * (method != "zero-sum"), cost=value)
                 return play_equilibrium(x, y, A, o.mixed_play, self.rng), info
-            except GameSolverError:
-                info.update(status="mixed-failed", solver_failures=1, fallbacks=1)
-                rule = "utility"
+            info.update(status="mixed-failed", solver_failures=1, fallbacks=1)
+            rule = "utility"
         if rule == "utility":
             i = utility_max(A, j_now)
             info.setdefault("status", "utility")
             info["cost"] = float(A[i, j_now])
             return i, info
         if rule == "local-minimax":
-            passable = self.model.passable(game.board)
+            passable = self.model.passable_of(game)
             # the evader minimises Z = A − v(j)/c, not A: it keeps out of buildings
-            Z = A if self.zero_sum is None else zero_sum_matrix(A, game, self.opts,
-                                                                self.zero_sum)
+            Z = A if self.zero_sum is None else _cached(
+                memo, "Z", lambda: zero_sum_matrix(A, game, o, self.zero_sum))
             res = local_minimax(lambda p, e: Z[p, e], i_now, j_now,
                                 lambda c: game.board.neighbours(c, passable), self.opts.depth)
             info.update(status="local-minimax", cost=res.values[0], iterations=res.iterations)
             return int(res.pure[0]), info
-        B = evader_matrix(game, self.opts)
+        B = _cached(memo, "B", lambda: evader_matrix(game, o))
         if rule == "nash":
             res = tabu_search(A, B, start=(i_now, j_now), rng=self.rng,
                               max_steps=self.opts.tabu_steps, max_evals=self.opts.tabu_evals)
@@ -346,7 +149,7 @@ class BoardPlanner:
                 info["cost"] = float(A[i, j_now])
                 return i, info
             if self.opts.nash_fallback == "epsilon":
-                i, j = least_regret_profile(A, B)
+                i, j = _cached(memo, "least-regret", lambda: least_regret_profile(A, B))
                 info["cost"] = float(A[i, j])
                 return i, info
         # Fig. 6.9: the evader's alternatives "given the current pursuer position" — its
@@ -369,7 +172,7 @@ class BoardPlanner:
             goal, info = self._choose(game, state, i_now, board.middle)
             goal, moved = _safe_goal(game, goal)
             info["fallbacks"] = info.get("fallbacks", 0) + moved
-            self.real.set_goal(board, goal, self.model.passable(board))
+            self.real.set_goal(board, goal, self.model.passable_of(game))
             self._new_goal(board, obs)
         before = self.real.fallbacks
         bank, over, _ = self.real.bank(state, obs.target_xy)
@@ -421,20 +224,21 @@ class TeamBoardPlanner:
                 ) -> tuple[tuple[int, int], dict[str, Any]]:
         o, rule = self.opts, self.rule
         m = game.board.m
+        memo = self.model.memo(game)
         if rule == "team-mixed":
-            T = team_matrix(game, o).reshape(m * m, m)
-            try:
-                x, y, value, method = board_equilibrium(game, T, o, o, self.zero_sum,
-                                                        o.mixed_solver, team=True)
-                k = play_equilibrium(x, y, T, o.mixed_play, self.rng)
+            # the (m², m) team matrix is built only for a board not met before; its
+            # equilibrium and best response are kept in the board's memo
+            eq = _cached(memo, "team-mixed", lambda: self._team_equilibrium(game))
+            if eq is not None:
+                x, value, method, br = eq
+                k = br if o.mixed_play == "best-response" else sample_mixed(x, self.rng)
                 status = "team-mixed" if method == "zero-sum" else "team-mixed-bimatrix"
                 return (k // m, k % m), {"status": status, "cost": value}
-            except GameSolverError:
-                rule = "team-utility"
-                info: dict[str, Any] = {"solver_failures": 1, "fallbacks": 1}
+            rule = "team-utility"
+            info: dict[str, Any] = {"solver_failures": 1, "fallbacks": 1}
         else:
             info = {}
-        T = team_matrix(game, o, j_now)
+        T = _cached(memo, ("T", j_now), lambda: team_matrix(game, o, j_now))
         if rule == "coop-nash":
             res = cooperative_nash(T, T, start=starts, rng=self.rng, max_steps=o.tabu_steps,
                                    max_evals=o.tabu_evals)
@@ -442,12 +246,16 @@ class TeamBoardPlanner:
                         fallbacks=int(res.status != "nash"))
             pair = res.pure
         elif rule == "pareto":
-            U = pursuer_matrix(game, o)[:, j_now]
-            pair, _ = pareto_joint(np.repeat(U[:, None], m, 1), np.repeat(U[None, :], m, 0))
+            def joint() -> tuple[int, int]:
+                U = pursuer_matrix(game, o)[:, j_now]
+                return pareto_joint(np.repeat(U[:, None], m, 1), np.repeat(U[None, :], m, 0))[0]
+            pair = _cached(memo, ("pareto", j_now), joint)
             info["status"] = "pareto"
         elif rule == "hierarchical":
-            leader = utility_max(pursuer_matrix(game, o), j_now)
-            pair = (leader, hierarchical_utility_max(T, leader))
+            def chain() -> tuple[int, int]:
+                leader = utility_max(pursuer_matrix(game, o), j_now)
+                return leader, hierarchical_utility_max(T, leader)
+            pair = _cached(memo, ("hierarchical", j_now), chain)
             info["status"] = "hierarchical"
         else:
             flat = int(np.argmax(T))
@@ -455,6 +263,20 @@ class TeamBoardPlanner:
             info.setdefault("status", "team-utility")
         info["cost"] = float(T[pair])
         return (int(pair[0]), int(pair[1])), info
+
+    def _team_equilibrium(self, game: BoardGame
+                          ) -> tuple[np.ndarray, float, str, int] | None:
+        """The team's mixed equilibrium over joint cells: ``(x, value, method, best
+        response to y)``, or None when the solver fails."""
+        m = game.board.m
+        T = team_matrix(game, self.opts).reshape(m * m, m)
+        eq = _equilibrium(game, T, self.opts, self.zero_sum, team=True)
+        if eq is None:
+            return None
+        x, y, value, method = eq
+        # play_equilibrium's "best-response" (lowest index on ties), when it is played
+        br = argmax(T @ y) if self.opts.mixed_play == "best-response" else -1
+        return x, value, method, br
 
     def decide(self, obs: Observation) -> Decision:
         states = obs.uavs[list(self.uavs)]
@@ -465,7 +287,7 @@ class TeamBoardPlanner:
             board = game.board
             starts = tuple(board.cell_of(s[:2], clip=True) for s in states)
             pair, info = self._choose(game, starts, board.middle)
-            passable = self.model.passable(board)
+            passable = self.model.passable_of(game)
             for real, goal in zip(self.real, pair, strict=True):
                 goal, moved = _safe_goal(game, goal)
                 info["fallbacks"] = info.get("fallbacks", 0) + moved

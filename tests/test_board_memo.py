@@ -1,0 +1,53 @@
+"""Issue 26: the board planners keep each board's game and what their rule derives from it
+alone (planners.board_model.GAME_CACHE, BoardModel.memo): a run with the store flies the
+same log, decision by decision, as a run that rebuilds everything at every decision."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import mpctrack
+import mpctrack.planners.board_model as board_model
+from mpctrack.sim.loop import simulate
+
+
+@pytest.mark.parametrize("name,planner,duration", [
+    ("ch6-medium", "nash", 30.0), ("ch6-medium-tall", "mixed-br", 30.0),
+    ("ch6-high", "mixed", 20.0), ("ch6-high", "local-minimax", 20.0),
+    ("ch6-four-occluders", "team-mixed", 12.0), ("ch6-four-occluders", "coop-nash", 12.0),
+    ("ch6-four-occluders", "hierarchical", 12.0)])
+def test_run_same_with_and_without_game_store(name: str, planner: str, duration: float,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    form = mpctrack.load_formulation(mpctrack.find_formulation(name)).with_duration(duration)
+    runs = []
+    for keep in (0, board_model.GAME_CACHE):
+        monkeypatch.setattr(board_model, "GAME_CACHE", keep)
+        runs.append(simulate(form, planner, seed=2))
+    a, b = runs
+    for f in dataclasses.fields(a.log):
+        if f.name == "decision_ms":
+            continue
+        np.testing.assert_array_equal(getattr(a.log, f.name), getattr(b.log, f.name), f.name)
+    timing = {k for k in a.metrics if "ms" in k or k in ("wall_s", "realtime_factor")}
+    assert {k: v for k, v in a.metrics.items() if k not in timing} == \
+        {k: v for k, v in b.metrics.items() if k not in timing}
+
+
+def test_a_recurring_board_is_built_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    form = mpctrack.load_formulation(mpctrack.find_formulation("ch6-medium")).with_duration(20)
+    built: list = []
+    build = board_model.BoardModel._build
+
+    def counting(self, board, uav_xy):  # noqa: ANN001, ANN202
+        built.append(board.key)
+        return build(self, board, uav_xy)
+
+    monkeypatch.setattr(board_model.BoardModel, "_build", counting)
+    res = simulate(form, "nash", seed=0)
+    plays = sum(v for k, v in res.statuses.items() if k.startswith("nash"))
+    assert plays >= 20
+    assert len(built) == len(set(built))  # never built twice while kept
+    assert 0 < len(built) < plays / 2
