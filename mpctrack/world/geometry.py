@@ -31,7 +31,11 @@ def min_convex_quadratic(
     a, b, c = np.asarray(a, float), np.asarray(b, float), np.asarray(c, float)
     convex = a > 0
     with np.errstate(divide="ignore", invalid="ignore"):
-        vertex = np.where(convex, -b / (2.0 * np.where(convex, a, 1.0)), np.where(b > 0, lo, hi))
+        if convex.all():  # (the line of sight's quadratics) the vertex everywhere
+            vertex = -b / (2.0 * a)
+        else:
+            vertex = np.where(convex, -b / (2.0 * np.where(convex, a, 1.0)),
+                              np.where(b > 0, lo, hi))
     s = np.clip(vertex, lo, hi)
     return (a * s + b) * s + c
 

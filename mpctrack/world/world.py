@@ -178,10 +178,10 @@ class World:
         """
         obs = np.asarray(observers, dtype=float)
         tgt = np.asarray(targets, dtype=float)
-        shape = np.broadcast_shapes(obs.shape[:-1], tgt.shape[:-1])
-        if obs.shape[:-1] != shape:
-            obs = np.broadcast_to(obs, shape + (3,))
+        shape = obs.shape[:-1]
         if tgt.shape[:-1] != shape:
+            shape = np.broadcast_shapes(shape, tgt.shape[:-1])
+            obs = np.broadcast_to(obs, shape + (3,))
             tgt = np.broadcast_to(tgt, shape + (2,))
         obs, tgt = obs.reshape(-1, 3), tgt.reshape(-1, 2)
         blocked = np.zeros(len(tgt), dtype=bool)
@@ -209,18 +209,21 @@ class World:
             n_i, m_i = np.nonzero(near)
             if not len(n_i):
                 continue
-            rel_x, rel_y = tx[n_i] - cx[m_i], ty[n_i] - cy[m_i]  # target − centre, (p,)
-            dn_x, dn_y = dx[n_i], dy[n_i]
+            # one segment (the simulator's every tick): its numbers as scalars, the same
+            # arithmetic per pair without gathering copies of them
+            sel = 0 if len(tgt) == 1 else n_i
+            rel_x, rel_y = tx[sel] - cx[m_i], ty[sel] - cy[m_i]  # target − centre, (p,)
+            dn_x, dn_y = dx[sel], dy[sel]
             b = 2.0 * (rel_x * dn_x + rel_y * dn_y)
             c = rel_x * rel_x + rel_y * rel_y
             r2 = r2_all[m_i]
             if dome:
-                a = dd[n_i] / r2 + (h[n_i] / heights[m_i]) ** 2
+                a = dd[sel] / r2 + (h[sel] / heights[m_i]) ** 2
                 q = min_convex_quadratic(a, b / r2, c / r2 - 1.0, 0.0, 1.0)
             else:
                 with np.errstate(divide="ignore"):
-                    s_top = np.minimum(1.0, heights[m_i] / h[n_i])
-                q = min_convex_quadratic(dd[n_i], b, c - r2, 0.0, s_top)
+                    s_top = np.minimum(1.0, heights[m_i] / h[sel])
+                q = min_convex_quadratic(dd[sel], b, c - r2, 0.0, s_top)
             blocked[n_i[q <= 0.0]] = True
         for poly, height in zip(self.prisms, self.prism_heights, strict=True):
             todo = ~blocked
