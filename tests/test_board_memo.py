@@ -1,6 +1,7 @@
 """Issue 26: the board planners keep each board's game and what their rule derives from it
-alone (planners.board_model.GAME_CACHE, BoardModel.memo): a run with the store flies the
-same log, decision by decision, as a run that rebuilds everything at every decision."""
+alone (planners.board_model.GAME_CACHE, BoardModel.memo), and the evader its cell maps
+(targets.board_evader.GAME_CACHE): a run with the stores flies the same log, decision by
+decision, as a run that rebuilds everything at every decision."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import pytest
 
 import mpctrack
 import mpctrack.planners.board_model as board_model
+import mpctrack.targets.board_evader as board_evader
 from mpctrack.sim.loop import simulate
 
 
@@ -25,6 +27,7 @@ def test_run_same_with_and_without_game_store(name: str, planner: str, duration:
     runs = []
     for keep in (0, board_model.GAME_CACHE):
         monkeypatch.setattr(board_model, "GAME_CACHE", keep)
+        monkeypatch.setattr(board_evader, "GAME_CACHE", keep)
         runs.append(simulate(form, planner, seed=2))
     a, b = runs
     for f in dataclasses.fields(a.log):

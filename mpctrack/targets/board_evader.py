@@ -36,12 +36,14 @@ from mpctrack.games.board import (
     shadow_map,
     visibility,
 )
-from mpctrack.games.payoffs import EvaderWeights, build_game, evader_utility
+from mpctrack.games.payoffs import BoardGame, EvaderWeights, build_game, evader_utility
 from mpctrack.games.stealth import StealthMap, shadow_length
 from mpctrack.interfaces import Context
 from mpctrack.problem.config import ConfigValueError, option
 from mpctrack.problem.registry import register_target
 from mpctrack.targets.neutral import CarTarget
+
+GAME_CACHE = 64  # boards whose cell maps the evader keeps
 
 
 @dataclass(frozen=True)
@@ -108,6 +110,7 @@ class BoardEvader(CarTarget):
         self.passable: np.ndarray | None = None
         self._route: tuple[int, list[int] | None] = (-2, None)
         self.decisions = 0
+        self._games: dict[tuple, tuple[BoardGame, np.ndarray]] = {}  # by board position
 
     def _free_start(self, rng: np.random.Generator, spread: float) -> np.ndarray:
         """A uniform point of the disc of radius ``spread`` about the configured start,
@@ -124,15 +127,29 @@ class BoardEvader(CarTarget):
         raise ConfigValueError("start_spread", "no free start point found near "
                                                "target.position")
 
+    def _game(self, board: Board) -> tuple[BoardGame, np.ndarray]:
+        """The evader's cell maps of ``board`` and its passable cells, kept for the last
+        ``GAME_CACHE`` boards (they depend on the board's position only: the evader meets
+        the same board again and again while it stays in a cell)."""
+        kept = self._games.get(board.key)
+        if kept is None:
+            o = self.opts
+            game = build_game(board, self.world, 0.0, stealth=self.stealth, strategies=False,
+                              ground_pad=o.clearance, evader_anchor=o.e_anchor)
+            kept = (game, game.ground == 0)
+            if GAME_CACHE > 0:
+                if len(self._games) >= GAME_CACHE:
+                    self._games.pop(next(iter(self._games)))
+                self._games[board.key] = kept
+        return kept
+
     def _play(self, uav_states: np.ndarray) -> None:
         o = self.opts
         board = Board.around(self.state[:2], o.cell_size, o.cells)
-        game = build_game(board, self.world, 0.0, stealth=self.stealth, strategies=False,
-                          ground_pad=o.clearance, evader_anchor=o.e_anchor)
+        game, passable = self._game(board)
         hidden = shadow_map(board, self.world, uav_states, self.altitudes, self.cameras)
         utility = evader_utility(game, hidden.prod(axis=0), uav_states[:, :2], o)
         goal = int(np.argmax(utility))  # utility maximisation, lowest index on ties
-        passable = game.ground == 0
         if not passable[goal]:
             goal = nearest_passable(board, passable, goal)
         self.board, self.passable = board, passable
