@@ -277,6 +277,56 @@ def test_acados_rti_closed_loop_keeps_out_of_the_nfzs_and_rebuilds_nothing(tmp_p
 
 
 
+def _common_inputs(form, monkeypatch, **nmpc):
+    """The observations of one closed loop flown by nmpc (recorded at its decide)."""
+    from mpctrack.planners.mpc.nmpc import NMPC
+    seen, decide = [], NMPC.decide
+
+    def recording(self, obs):
+        seen.append(obs)
+        return decide(self, obs)
+
+    monkeypatch.setattr(NMPC, "decide", recording)
+    spec = form.planners["nmpc"]
+    simulate(form, PlannerSpec("rec", "nmpc", dataclasses.replace(spec.options, **nmpc)),
+             seed=0, duration=40.0)
+    monkeypatch.setattr(NMPC, "decide", decide)
+    return seen
+
+
+@needs_acados
+def test_acados_rti_is_our_rti_at_its_regularisation(tmp_path, monkeypatch):
+    """An independent reference for the RTI: on the common inputs of a closed loop deciding
+    every δT (so both shift their plan and multipliers by one interval at each decision),
+    acados' SQP_RTI (HPIPM, MIRROR ε 1e-4) and nmpc's RTI (piqp, eigen-reflect with
+    ``convexify_margin`` 1e-4), one constraint point per interval, plan the same banks at
+    every one of the 20 decisions (measured: 7e-6 rad at most, median 2e-7) and the same
+    exact J_p. Without the multiplier shift acados' plans differ by up to 0.7 rad."""
+    form = _formulation(tmp_path)
+    form = dataclasses.replace(form, sim=dataclasses.replace(form.sim, decide_every=10))
+    same = dict(nfz_substeps=1)
+    ours_opts = dict(solver="rti", convexify_margin=1e-4, **same)
+    seen = _common_inputs(form, monkeypatch, **ours_opts)
+    assert len(seen) == 20
+
+    def gaps(shift=True):
+        ours, ac = _planner(form, "nmpc", **ours_opts), _planner(form, "acados", **same)
+        if not shift:
+            monkeypatch.setattr(ac, "_shift_duals", lambda k: None)
+        out = []
+        for obs in seen:
+            a, b = ours.plan(obs), ac.plan(obs)
+            assert a.info["solver_failures"] == b.info["solver_failures"] == 0
+            assert b.info["init"] == "shift" or obs is seen[0]
+            out.append((np.max(np.abs(ours.stored.u - ac.stored.u)),
+                        abs(a.cost - b.cost) / (1.0 + abs(b.cost))))
+        return np.array(out)
+
+    g = gaps()
+    assert g[:, 0].max() < 1e-4 and g[:, 1].max() < 1e-4, g
+    assert gaps(shift=False)[:, 0].max() > 0.1  # the shift is what makes them the same
+
+
 TINY = """
 extends = "ch5-road-simple"
 name = "tiny-acados"

@@ -87,8 +87,9 @@ class AcadosOptions(MPCOptions):
         "sqp's step: a merit-function line search, or full steps (rti always takes the "
         "full step)", default="MERIT_BACKTRACKING")
     warm_start: bool = option(
-        "keep acados' multipliers while the shifted plan is the guess (false: reset at "
-        "every decision, a cold solve)", default=True)
+        "shift acados' multipliers with the plan while the shifted plan is the guess, as "
+        "nmpc shifts its own (false: zero multipliers at every decision, a cold solve)",
+        default=True)
     wrapper: Literal["auto", "cython", "ctypes"] = option(
         "acados' Python wrapper: cython (about 3x faster per step, needs Cython in the "
         "peer's tools), ctypes; auto: cython where installed", default="auto")
@@ -110,30 +111,48 @@ class AcadosNMPC(MPCProblem):
         self.solver, self.key, self.built = self._make_solver()
         self.build_s = time.perf_counter() - t0
         self.compiled = True
-        self.np = 3 + 3 * self.Kn + 2 * self.Ko
+        self.np = 4 + 3 * self.Kn + 2 * self.Ko
         self._pv = np.zeros((self.N + 1, self.np))
         self._pv[0, 0] = 0.0
         self._pv[1:, 0] = self.weights
+        self._pv[1:, -1] = 1.0  # ``on``: the node's NFZ rows (off at stage 0)
         self._lam_sizes: list[int] | None = None
+        self._held: Stored | None = None  # the plan whose multipliers acados holds now
 
     # ------------------------------------------------------------------ the OCP
     def _expressions(self) -> dict[str, Any]:
-        """The CasADi pieces of the OCP, from the shared model and costs."""
+        """The CasADi pieces of the OCP, from the shared model and costs.
+
+        The NFZ constraint points are nmpc's nodes 1 … N·m, each on the acados variable
+        nmpc puts it on: the node X_k itself at stage k (off at stage 0 by the parameter
+        ``on``: X_0 is fixed and nmpc does not constrain it; X_N at the terminal stage), the
+        m − 1 points inside interval k as functions of (X_k, U_k). The same constraint on
+        the same variable gives the same Lagrangian Hessian blocks, so the same
+        convexification (a distance on X_{k+1} written as d(f(X_k, U_k)) would put its
+        curvature in stage k's block instead, and MIRROR would reflect other eigenvalues)."""
         Kn, Ko = self.Kn, self.Ko
         x, u = casadi.SX.sym("x", 4), casadi.SX.sym("u", 1)
-        p = casadi.SX.sym("p", 3 + 3 * Kn + 2 * Ko)
+        p = casadi.SX.sym("p", 4 + 3 * Kn + 2 * Ko)
         w, tx, ty = p[0], p[1], p[2]
         nfz = casadi.reshape(p[3:3 + 3 * Kn], 3, Kn)
-        occ = casadi.reshape(p[3 + 3 * Kn:], 2, Ko)
+        occ = casadi.reshape(p[3 + 3 * Kn:3 + 3 * Kn + 2 * Ko], 2, Ko)
+        on = p[-1]  # 0 at stage 0, 1 elsewhere
         nxt = casadi.vertcat(*self.model.step(x[0], x[1], x[2], x[3], u[0], self.dT, CASADI))
         cost = w * self.stage_cost(x[0], x[1], x[2], tx, ty, occ)
-        h = []
-        for px, py in self.substep_positions(x, u[0]) if Kn else []:
-            for s in range(Kn):  # d_i ≥ R_i + margin at every constraint point (as nmpc's)
-                d = casadi.sqrt((px - nfz[0, s]) ** 2 + (py - nfz[1, s]) ** 2 + 1e-6)
-                h.append(d - nfz[2, s])
+
+        def rows(px: Any, py: Any) -> list[Any]:  # d_i − R_i ≥ margin, as nmpc's
+            return [casadi.sqrt((px - nfz[0, s]) ** 2 + (py - nfz[1, s]) ** 2 + 1e-6)
+                    - nfz[2, s] for s in range(Kn)]
+
+        h, h_e = [], []
+        if Kn:
+            h = [on * r + (1 - on) * INF / 10 for r in rows(x[0], x[1])]
+            for px, py in self.substep_positions(x, u[0])[:-1]:
+                h += rows(px, py)
+            h_e = rows(x[0], x[1])
         return {"x": x, "u": u, "p": p, "f": nxt, "cost": cost,
-                "h": casadi.vertcat(*h) if h else None}
+                "h": casadi.vertcat(*h) if h else None,
+                "h_e": casadi.vertcat(*h_e) if h_e else None}
 
     def _numbers(self) -> dict[str, Any]:
         """Every number baked into the generated solver (part of its cache key)."""
@@ -166,13 +185,15 @@ class AcadosNMPC(MPCProblem):
             c.C, c.D = np.array([[0.0, 0.0, 0.0, -1.0]]), np.array([[1.0]])
             c.lg, c.ug = np.array([-self.rate * self.dT]), np.array([self.rate * self.dT])
         if e["h"] is not None:
-            nh = e["h"].shape[0]
-            model.con_h_expr = e["h"]
+            nh, ne = e["h"].shape[0], e["h_e"].shape[0]
+            model.con_h_expr, model.con_h_expr_e = e["h"], e["h_e"]
             c.lh, c.uh = np.full(nh, o.nfz_margin), np.full(nh, INF)
+            c.lh_e, c.uh_e = np.full(ne, o.nfz_margin), np.full(ne, INF)
             if self.slack:  # w_s·(s + s²/2) per constraint point and zone, as nmpc's
-                c.idxsh = np.arange(nh)
-                ws = np.full(nh, o.nfz_slack)
+                c.idxsh, c.idxsh_e = np.arange(nh), np.arange(ne)
+                ws, we = np.full(nh, o.nfz_slack), np.full(ne, o.nfz_slack)
                 ocp.cost.zl, ocp.cost.Zl, ocp.cost.zu, ocp.cost.Zu = ws, ws, ws, ws
+                ocp.cost.zl_e, ocp.cost.Zl_e, ocp.cost.zu_e, ocp.cost.Zu_e = we, we, we, we
         ocp.parameter_values = np.zeros(e["p"].shape[0])
         s = ocp.solver_options
         s.tf = float(self.N)  # unit steps: acados scales stage k's cost by its step length
@@ -197,8 +218,10 @@ class AcadosNMPC(MPCProblem):
         into it (under a file lock: concurrent runs build once)."""
         o: AcadosOptions = self.opts  # type: ignore[assignment]
         e = self._expressions()
+        self._ns = e["h"].shape[0] if e["h"] is not None and self.slack else 0  # soft rows
         fun = casadi.Function("ocp", [e["x"], e["u"], e["p"]],
-                              [e["f"], e["cost"]] + ([e["h"]] if e["h"] is not None else []))
+                              [e["f"], e["cost"]] + ([e["h"], e["h_e"]] if e["h"] is not None
+                                                     else []))
         cython = o.wrapper == "cython" or (o.wrapper == "auto" and acados_env.has_cython())
         if o.wrapper == "cython" and not acados_env.has_cython():
             raise ConfigValueError("wrapper", "no Cython beside the acados peer (run: mpctrack "
@@ -261,7 +284,8 @@ class AcadosNMPC(MPCProblem):
 
     # ------------------------------------------------------------------ solving
     def stage_params(self, step: Step) -> np.ndarray:
-        """Per-stage parameters (N+1, np): (w_k, target k − 1, NFZ slots, occluder slots)."""
+        """Per-stage parameters (N+1, np): (w_k, target k − 1, NFZ slots, occluder slots,
+        ``on``)."""
         pv = self._pv.copy()
         tg = step.targets
         pv[1:, 1:3] = tg
@@ -269,7 +293,7 @@ class AcadosNMPC(MPCProblem):
         if self.Kn:
             pv[:, 3:3 + 3 * self.Kn] = step.nfz.T.reshape(-1)
         if self.Ko:
-            pv[:, 3 + 3 * self.Kn:] = step.occ.T.reshape(-1)
+            pv[:, 3 + 3 * self.Kn:-1] = step.occ.T.reshape(-1)
         return pv
 
     def _zero_duals(self) -> None:
@@ -284,6 +308,68 @@ class AcadosNMPC(MPCProblem):
             if n:
                 s.set(k, "lam", np.zeros(n))
 
+    def _set_duals(self, kept: Stored) -> None:
+        """Put a stored plan's multipliers (``lam`` of every stage, then π) back in acados."""
+        s, N = self.solver, self.N
+        if self._lam_sizes is None:
+            self._lam_sizes = [len(np.ravel(s.get(k, "lam"))) for k in range(N + 1)]
+        ends = np.cumsum(self._lam_sizes)
+        assert kept.lam_x is not None and kept.lam_g is not None
+        for k in range(N + 1):
+            if self._lam_sizes[k]:
+                s.set(k, "lam", kept.lam_x[ends[k] - self._lam_sizes[k]:ends[k]])
+        for k in range(N):
+            s.set(k, "pi", kept.lam_g[4 * k:4 * k + 4])
+
+    def _lam_layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where the node X_k's NFZ multipliers sit in a middle stage's ``lam`` and in the
+        terminal's, and where a middle stage's entries go in stage 0's (acados orders
+        ``lam``: lower bounds on u, x; g; h; then the upper ones; then the slacks' lower
+        bounds, upper ones; stage 0 has the 2 × 4 bounds on X_0 more)."""
+        s, N, Kn, ns = self.solver, self.N, self.Kn, self._ns
+        if self._lam_sizes is None:
+            self._lam_sizes = [len(np.ravel(s.get(k, "lam"))) for k in range(N + 1)]
+        ng, nh = int(self.rate is not None), self.m * Kn
+        n1 = 2 * (1 + ng + nh) + 2 * ns
+        ne = Kn * (2 + 2 * (ns > 0))
+        if self._lam_sizes[1:N] != [n1] * (N - 1) or self._lam_sizes[0] != n1 + 8 \
+                or self._lam_sizes[N] != ne:
+            raise RuntimeError(f"acados multipliers of an unknown layout {self._lam_sizes}")
+        r = np.arange(Kn)
+        node = [1 + ng + r, 2 + 2 * ng + nh + r] + ([n1 - 2 * ns + r, n1 - ns + r] if ns else [])
+        term = [r, Kn + r] + ([2 * Kn + r, 3 * Kn + r] if ns else [])
+        i = np.arange(n1)
+        to0 = i + 4 * (i >= 1) + 4 * (i >= 2 + ng + nh)
+        return np.concatenate(node).astype(int), np.concatenate(term).astype(int), to0
+
+    def _shift_duals(self, shift: int) -> None:
+        """The last solution's multipliers moved ``shift`` stages earlier, as nmpc moves
+        its own (:meth:`~mpctrack.planners.mpc.nmpc.NMPC._shift_duals`): π_k (dynamics
+        k → k+1) and stage k's bank, rate and inner-point multipliers from stage
+        min(k + shift, N − 1); node X_k's NFZ multipliers from node min(k + shift, N) (the
+        terminal stage's beyond N − 1); the terminal stage keeps its own; stage 0's bounds
+        on X_0 and its (switched off) node rows get zero (X_0 is new)."""
+        s, N = self.solver, self.N
+        src = np.minimum(np.arange(N) + shift, N - 1)
+        pis = [np.array(s.get(k, "pi"), float) for k in range(N)]
+        for k in range(N):
+            s.set(k, "pi", pis[src[k]])
+        if N < 2:
+            return
+        node, term, to0 = self._lam_layout()
+        old = [np.array(s.get(k, "lam"), float) for k in range(N + 1)]
+        for k in range(N):
+            new = old[max(src[k], 1)].copy()
+            if k == 0:
+                new[node] = 0.0
+                lam0 = np.zeros(self._lam_sizes[0])
+                lam0[to0] = new
+                s.set(0, "lam", lam0)
+                continue
+            if k + shift >= N:
+                new[node] = old[N][term]
+            s.set(k, "lam", new)
+
     def _solve(self, step: Step) -> tuple[bool, Answer, dict[str, Any], Stored | None]:
         """One acados solve from the prepared guess; the core checks the answer."""
         o: AcadosOptions = self.opts  # type: ignore[assignment]
@@ -291,8 +377,14 @@ class AcadosNMPC(MPCProblem):
         state = step.state
         pv = self.stage_params(step)
         t0, c0 = time.perf_counter(), time.thread_time()
-        if not (o.warm_start and step.init == "shift"):
+        kept = self.stored
+        if not (o.warm_start and step.init == "shift") or kept is None or kept.lam_x is None:
             self._zero_duals()
+        else:  # the stored plan's multipliers, shifted with it (as nmpc's)
+            if kept is not self._held:  # a failed solve since: acados holds its multipliers
+                self._set_duals(kept)
+            if step.shift > 0:
+                self._shift_duals(step.shift)
         s.constraints_set(0, "lbx", state)
         s.constraints_set(0, "ubx", state)
         gx, gu = step.guess_x, step.guess_u
@@ -309,8 +401,9 @@ class AcadosNMPC(MPCProblem):
         ok = status == 0
         st = "Solve_Succeeded" if ok else f"acados_status_{status}"
         answer = Answer(u.copy(), xs if self.m == 1 else None)  # states: interval nodes only
-        if self.slack:  # lower slacks of stage k's h: (m constraint points × Kn slots)
-            answer.slack = np.concatenate([np.ravel(s.get(k, "sl")).reshape(self.m, self.Kn)
+        if self.slack:  # nodes 1 … N·m: interval k's inner points, then node k + 1's
+            sl = [np.ravel(s.get(k, "sl")).reshape(-1, self.Kn) for k in range(N + 1)]
+            answer.slack = np.concatenate([np.vstack([sl[k][1:], sl[k + 1][:1]])
                                            for k in range(N)])
         if o.nlp_solver == "rti" and self.m == 1:  # one step: linearised at the guess
             answer.lin = (gx, gu)
@@ -320,7 +413,12 @@ class AcadosNMPC(MPCProblem):
                 "acados_ms": 1e3 * float(np.sum(s.get_stats("time_tot"))),
                 "reg_ms": 1e3 * float(np.sum(s.get_stats("time_reg"))),
                 "call_ms": call_ms, "call_cpu_ms": call_cpu_ms}
-        return ok, answer, info, Stored(0.0, u.copy())
+        stored = Stored(0.0, u.copy())
+        if ok and o.warm_start:  # the multipliers belong to the plan, for a later failure
+            stored.lam_x = np.concatenate([np.ravel(s.get(k, "lam")) for k in range(N + 1)])
+            stored.lam_g = np.concatenate([np.ravel(s.get(k, "pi")) for k in range(N)])
+        self._held = stored
+        return ok, answer, info, stored
 
 
 def _unavailable_error() -> None:

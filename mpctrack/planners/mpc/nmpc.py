@@ -84,6 +84,10 @@ class NMPCOptions(MPCOptions):
         default="multiple-shooting")
     convexify: Literal["eigen-reflect", "eigen-clip", "regularize"] = option(
         "sqpmethod/rti Hessian convexification (exact Hessian only)", default="eigen-reflect")
+    convexify_margin: float = option(
+        "sqpmethod/rti: smallest eigenvalue the convexified Hessian keeps (CasADi's "
+        "convexify_margin; 1e-7 is sqpmethod's default, 1e-4 acados MIRROR's ε)",
+        gt=0, le=1.0, default=1e-7)
     hessian: Literal["exact", "gauss-newton"] = option(
         "sqpmethod/rti Hessian: exact (of the Lagrangian, convexified) or gauss-newton "
         "(generalised Gauss-Newton of the cost's residuals, mpctrack.costs.residuals: "
@@ -151,7 +155,8 @@ class NMPC(MPCProblem):
         if opts.solver == "rti":  # one full SQP step: a compiled QP step (rti.py)
             self.solver: Any = RealTimeIteration(
                 nlp, opts.qpsol, sopts["qpsol_options"], hess=sopts.get("hess_lag"),
-                convexify=opts.convexify, eig_iter=sopts.get("max_iter_eig", 0),
+                convexify=opts.convexify, margin=opts.convexify_margin,
+                eig_iter=sopts.get("max_iter_eig", 0),
                 compile=opts.compile)
             self.compiled = self.solver.compiled
         else:
@@ -342,6 +347,7 @@ class NMPC(MPCProblem):
             common["hess_lag"] = self._gn_hessian(self._nlp)
         else:
             common["convexify_strategy"] = opts.convexify
+            common["convexify_margin"] = opts.convexify_margin
         return {**common, "qpsol": opts.qpsol, "qpsol_options": qp, "max_iter": opts.max_iter,
                 "tol_pr": 10 * opts.tol,
                 "tol_du": 100 * opts.tol, "print_header": False, "print_iteration": False,

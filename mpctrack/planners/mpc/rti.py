@@ -79,13 +79,15 @@ class RealTimeIteration:
     """One full SQP step per call on ``nlp`` (SX ``x, p, f, g``), module docstring.
 
     ``hess`` is None for the exact Lagrangian Hessian convexified with ``convexify``
-    (strategy) and ``eig_iter`` (0: sqpmethod's 50), or a Function ``(x, p, lam_f, lam_g)
+    (strategy), ``margin`` (the smallest eigenvalue kept; NMPC option ``convexify_margin``)
+    and ``eig_iter`` (0: sqpmethod's 50), or a Function ``(x, p, lam_f, lam_g)
     → H`` (the Gauss-Newton Hessian, used as it is). ``qpsol``/``qp_opts`` as sqpmethod's
     ``qpsol``/``qpsol_options``."""
 
     def __init__(self, nlp: dict[str, Any], qpsol: str, qp_opts: dict[str, Any], *,
                  hess: casadi.Function | None = None, convexify: str = "eigen-reflect",
-                 eig_iter: int = 0, compile: bool = True) -> None:
+                 margin: float = CONVEXIFY_MARGIN, eig_iter: int = 0,
+                 compile: bool = True) -> None:
         x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
         self.nx, self.ng = x.shape[0], g.shape[0]
         lam = casadi.SX.sym("lam_g", self.ng)
@@ -99,7 +101,7 @@ class RealTimeIteration:
                                                               ("lam_g", lam)))
         H, G, A, g0, f0 = derivs(X, P, LAM)
         if hess is None:
-            H = casadi.convexify(H, {"strategy": convexify, "margin": CONVEXIFY_MARGIN,
+            H = casadi.convexify(H, {"strategy": convexify, "margin": margin,
                                      "max_iter_eig": eig_iter or SQPMETHOD_EIG_ITER})
         self.h_sp, self.a_sp = H.sparsity(), A.sparsity()
         qp_data = casadi.Function("rti_qp_data", [X, P, LAM], [H, G, A, g0, f0],
