@@ -135,16 +135,34 @@ def _linprog_zero_sum(A: np.ndarray) -> Solution:
 
 class _RestrictedGame:
     """The double oracle's restricted game ``A[rows][:, cols]``, re-solved from scratch
-    each time by ``solve_fn`` (scipy linprog or :func:`solve_zero_sum`)."""
+    each time by ``solve_fn`` (scipy linprog or :func:`solve_zero_sum`).
+
+    :attr:`col_block` is ``A[:, cols]`` laid out as the fancy index lays it out (each
+    column contiguous: Fortran order), so that ``col_block @ y`` is the same BLAS call on
+    the same numbers; its columns are stored once each, as rows of a buffer that doubles
+    when full, instead of gathered afresh at every iteration (on a team board of 10,000
+    rows the gather was most of the double oracle's time)."""
 
     def __init__(self, A: np.ndarray, solve_fn: Callable[[np.ndarray], Solution] | None) -> None:
         self.A, self.rows, self.cols, self._solve_fn = A, [], [], solve_fn
+        self._buf = np.empty((8, A.shape[0]))  # row c: column cols[c] of A
 
     def add_row(self, i: int) -> None:
         self.rows.append(i)
 
     def add_col(self, j: int) -> None:
+        k = len(self.cols)
+        if k == len(self._buf):
+            grown = np.empty((2 * k, self.A.shape[0]))
+            grown[:k] = self._buf
+            self._buf = grown
+        self._buf[k] = self.A[:, j]
         self.cols.append(j)
+
+    @property
+    def col_block(self) -> np.ndarray:
+        """``A[:, cols]`` (a view, Fortran-ordered like the fancy index's result)."""
+        return self._buf[:len(self.cols)].T
 
     def solve(self) -> Solution:
         return self._solve_fn(self.A[np.ix_(self.rows, self.cols)])
@@ -234,13 +252,14 @@ def double_oracle_search(
     if not np.isfinite(tol) or tol < 0:
         raise ValueError(f"tol must be a finite non-negative number, got {tol!r}")
     max_iter = check_positive_int(m + n if max_iter is None else max_iter, "max_iter")
-    threshold = tol * max(1.0, float(np.abs(A_arr).max()))
+    scale = max(1.0, float(np.abs(A_arr).max()))
+    threshold = tol * scale
     game = _restricted_game(A_arr, solver)
     game.add_row(int(np.argmax(A_arr.min(axis=1))))  # pure maximin row
     game.add_col(int(np.argmin(A_arr.max(axis=0))))  # pure minimax column
     for iteration in range(1, max_iter + 1):
         x_r, y_c, value = game.solve()
-        row_payoffs = A_arr[:, game.cols] @ y_c  # every row against y
+        row_payoffs = game.col_block @ y_c  # every row against y
         col_payoffs = x_r @ A_arr[game.rows, :]  # x against every column
         i_br, j_br = argmax(row_payoffs), int(np.argmin(col_payoffs))
         grow_rows = row_payoffs[i_br] - value > threshold and i_br not in game.rows
@@ -249,7 +268,7 @@ def double_oracle_search(
             x, y = np.zeros(m), np.zeros(n)
             x[game.rows], y[game.cols] = x_r, y_c
             gap = float(row_payoffs[i_br] - col_payoffs[j_br])
-            if gap > _gap_tolerance(A_arr):
+            if gap > 1e-6 * scale:  # _gap_tolerance(A_arr)
                 raise GameSolverError(f"restricted LP inaccurate: equilibrium gap {gap:.3g}")
             return GameSolution(
                 strategies=(x, y),
