@@ -64,6 +64,9 @@ RTI_QP_VARIANTS = [(f"rti-{qp}{' condensed' if ss else ''}",
 # Issue 23: nmpc's default RTI (whatever its default QP solver is: the target's "our default
 # RTI"), acados on the same OCP (item 5), Gauss-Newton RTI (item 3, where nmpc has it)
 DEFAULT_RTI = ("rti-default", dict(solver="rti"))
+# the same RTI at acados MIRROR's regularisation (its ε is 1e-4 in this wheel, not an option):
+# the one setting in which the two RTIs are the same algorithm on the same OCP
+SAME_REG_RTI = ("rti-acados-eps", dict(solver="rti", convexify_margin=1e-4))
 ACADOS_SOLVERS = [("acados-rti", dict(nlp_solver="rti")), ("acados-sqp", dict(nlp_solver="sqp"))]
 SWEEP_WEIGHT, SWEEP_VALUES = "w_sh", (0.25, 0.5, 1.0, 2.0, 4.0)  # compiles_per_weight_sweep
 PHASES = ("decide_ms", "decide_cpu_ms", "solve_ms", "prepare_ms", "fun_ms", "qp_ms",
@@ -119,6 +122,7 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
     runs = [(label, o, ("compiled", "interpreted")) for label, o in JSON_SOLVERS]
     runs += [(label, o, ("compiled",)) for label, o in RTI_GUESS_VARIANTS + RTI_QP_VARIANTS]
     runs.append((*DEFAULT_RTI, ("compiled",)))
+    runs.append((*SAME_REG_RTI, ("compiled",)))
     gn = gauss_newton_rows()
     if isinstance(gn, list):
         runs += [(label, o, ("compiled",)) for label, o in gn]
@@ -335,7 +339,8 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
                 "rti_guess_variants", "rti_default_qpsol", "ratio_vs_acados_rti",
                 "ratio_vs_acados_rti_cpu", "ratio_vs_acados_rti_solver_call",
                 "ratio_vs_acados_rti_J_p", "ratio_vs_acados_rti_per_round",
-                "ratio_vs_acados_rti_why", "acados_sqp_vs_fatrop",
+                "ratio_vs_acados_rti_why", "ratio_vs_acados_rti_same_regularisation",
+                "acados_sqp_vs_fatrop",
                 "acados", "gn_vs_exact_rti", "compiles_per_weight_sweep", "weight_sweep"):
         print(f"- {key}: {out.get(key)}")
     print(f"- speedup_compiled_by_solver (decide): "
@@ -412,31 +417,50 @@ def per_round_ratio(times: dict[str, np.ndarray], a: str, b: str, seed: int = 0,
     return out
 
 
+def _versus_acados(out: dict[str, Any], ours: str, jp: dict[str, np.ndarray],
+                   times: dict[str, np.ndarray]) -> dict[str, Any] | None:
+    """``ours`` against acados RTI: per-step time ratios (wall, CPU, solver call), the
+    per-round ratio with its interval, both mean J_p with the two-sided 1 % check, the
+    paired comparison; None where a side is missing."""
+    r = _pair(out, ours, "acados-rti")
+    if r is None:
+        return None
+    ratio = r["J_p_ratio"]
+    return {"time_ratio": r["time_ratio"], "cpu_ratio": r["cpu_ratio"],
+            "solver_call_ratio": r["solver_call_ratio"],
+            "per_round": per_round_ratio(times, ours, "acados-rti"),
+            "J_p": {"ours": r[f"{ours}_mean_J_p"], "acados": r["acados-rti_mean_J_p"],
+                    "ours_over_acados": ratio,
+                    "within_1_percent": bool(abs(ratio - 1.0) <= 0.01),
+                    "not_above_1_percent": bool(ratio <= 1.01),
+                    "ours_failures": r[f"{ours}_failures"],
+                    "acados_failures": r["acados-rti_failures"],
+                    "paired": paired(jp, ours, "acados-rti")}}
+
+
 def issue23(out: dict[str, Any], gn: list[Any] | str, acados_why: str | None,
             jp: dict[str, np.ndarray] | None = None,
             times: dict[str, np.ndarray] | None = None) -> None:
     """The issue-23 fields: ``ratio_vs_acados_rti`` (our default RTI's per-step time over
     acados RTI's, same OCP, same inputs; with both mean J_p, the paired comparison and the
-    per-round ratio with its interval), ``acados_sqp_vs_fatrop``, ``gn_vs_exact_rti``;
-    where a side is missing, why."""
-    jp = jp or {}
-    out["ratio_vs_acados_rti_per_round"] = per_round_ratio(times or {}, DEFAULT_RTI[0],
-                                                           "acados-rti")
-    r = _pair(out, DEFAULT_RTI[0], "acados-rti")
-    if r is None:
+    per-round ratio with its interval), the same for our RTI at acados' regularisation
+    (``ratio_vs_acados_rti_same_regularisation``: the same algorithm, whose J_p must be
+    acados' within 1 % both ways), ``acados_sqp_vs_fatrop``, ``gn_vs_exact_rti``; where a
+    side is missing, why."""
+    jp, times = jp or {}, times or {}
+    d = _versus_acados(out, DEFAULT_RTI[0], jp, times)
+    out["ratio_vs_acados_rti_per_round"] = d["per_round"] if d else None
+    if d is None:
         out["ratio_vs_acados_rti"] = None
         out["ratio_vs_acados_rti_why"] = acados_why or out["refused"].get(
             "acados-rti", "acados-rti was not built")
     else:
-        out["ratio_vs_acados_rti"] = r["time_ratio"]
-        out["ratio_vs_acados_rti_cpu"] = r["cpu_ratio"]
-        out["ratio_vs_acados_rti_solver_call"] = r["solver_call_ratio"]
-        out["ratio_vs_acados_rti_J_p"] = {
-            "ours": r[f"{DEFAULT_RTI[0]}_mean_J_p"], "acados": r["acados-rti_mean_J_p"],
-            "ours_over_acados": r["J_p_ratio"], "within_1_percent": r["J_p_ratio"] <= 1.01,
-            "ours_failures": r[f"{DEFAULT_RTI[0]}_failures"],
-            "acados_failures": r["acados-rti_failures"],
-            "paired": paired(jp, DEFAULT_RTI[0], "acados-rti")}
+        out["ratio_vs_acados_rti"] = d["time_ratio"]
+        out["ratio_vs_acados_rti_cpu"] = d["cpu_ratio"]
+        out["ratio_vs_acados_rti_solver_call"] = d["solver_call_ratio"]
+        out["ratio_vs_acados_rti_J_p"] = d["J_p"]
+    out["ratio_vs_acados_rti_same_regularisation"] = _versus_acados(
+        out, SAME_REG_RTI[0], jp, times) or (acados_why or "not built")
     out["acados_sqp_vs_fatrop"] = _pair(out, "acados-sqp", "fatrop") or (
         acados_why or out["refused"].get("acados-sqp", "acados-sqp was not built"))
     if isinstance(out["acados_sqp_vs_fatrop"], dict):

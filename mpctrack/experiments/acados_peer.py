@@ -14,18 +14,25 @@ formulation's:
   the terminal stage costs X_N against target N − 1. The prediction is thus a per-stage
   parameter;
 * |U_k| ≤ φmax (bounds), the bank-rate bound |U_k − φ_k| ≤ φ̇max·δT as a linear constraint;
-* the NFZ slots d ≥ R + ``nfz_margin`` as nonlinear constraints h(X_k, U_k) at the
-  ``nfz_substeps`` constraint points of interval k (the same points as our NMPC's, written
-  as functions of the stage's state and bank), soft with the slack cost w_s(s + s²/2) when
+* the NFZ slots d ≥ R + ``nfz_margin`` as nonlinear constraints at nmpc's constraint
+  points, each on the variable nmpc puts it on: node X_k's on X_k at stage k (switched off
+  at stage 0 by a parameter: X_0 is fixed; X_N's at the terminal stage), the
+  ``nfz_substeps`` − 1 points inside interval k as functions h(X_k, U_k) (nmpc makes
+  them sub-node states: with ``nfz_substeps`` = 1, the benchmark's and compare's setting,
+  the two OCPs are the same NLP); soft with the slack cost w_s(s + s²/2) when
   ``nfz_slack`` > 0;
 * ``nlp_solver = "rti"`` (SQP_RTI: one SQP step per decision) or ``"sqp"`` (SQP to ``tol``),
   ``qp_solver`` PARTIAL_CONDENSING_HPIPM by default, exact Hessian convexified by
-  ``regularize`` (MIRROR: the eigenvalue reflection of our ``eigen-reflect``).
+  ``regularize`` (MIRROR: the eigenvalue reflection of our ``eigen-reflect``, with a fixed
+  ε = 1e-4: nmpc's ``convexify_margin`` = 1e-4 is the same convexification; nmpc's
+  default is sqpmethod's 1e-7).
 
 Everything around the solve is :class:`~mpctrack.planners.mpc.core.MPCProblem`'s: the
 slots, the prediction, the initial guess (shifted plan or greedy seed, set as acados'
-primal guess; acados keeps its own multipliers while the shifted plan is the guess, and is
-reset otherwise), the fallbacks, the guard, the flown-model rollout and the exact J_p.
+primal guess; while the shifted plan is the guess, acados' own multipliers shifted with it
+by nmpc's rule, zero otherwise), the fallbacks, the guard, the flown-model rollout and the
+exact J_p. With ``nfz_substeps`` = 1 and ``convexify_margin`` = 1e-4, acados RTI and
+nmpc's RTI take the same steps (tests/test_acados_peer.py: the same banks to 1e-5 rad).
 Before use, the answer goes through the core's checks (:mod:`mpctrack.planners.mpc.checks`:
 finite, bank bounds and rate, the dynamics defects of acados' node states — of its
 linearised dynamics for RTI — with one constraint point per interval, the NFZ constraints
@@ -117,7 +124,11 @@ class AcadosNMPC(MPCProblem):
         self._pv[1:, 0] = self.weights
         self._pv[1:, -1] = 1.0  # ``on``: the node's NFZ rows (off at stage 0)
         self._lam_sizes: list[int] | None = None
-        self._held: Stored | None = None  # the plan whose multipliers acados holds now
+        # the plan whose multipliers acados holds: after a failed or rejected solve (the core
+        # keeps its earlier plan) they are that solve's, and the next decision zeroes them
+        # (nmpc would shift the earlier plan's; reading them back after every solve to keep
+        # them costs acados 0.09 ms per step, measured, and failures are rare)
+        self._held: Stored | None = None
 
     # ------------------------------------------------------------------ the OCP
     def _expressions(self) -> dict[str, Any]:
@@ -308,19 +319,6 @@ class AcadosNMPC(MPCProblem):
             if n:
                 s.set(k, "lam", np.zeros(n))
 
-    def _set_duals(self, kept: Stored) -> None:
-        """Put a stored plan's multipliers (``lam`` of every stage, then π) back in acados."""
-        s, N = self.solver, self.N
-        if self._lam_sizes is None:
-            self._lam_sizes = [len(np.ravel(s.get(k, "lam"))) for k in range(N + 1)]
-        ends = np.cumsum(self._lam_sizes)
-        assert kept.lam_x is not None and kept.lam_g is not None
-        for k in range(N + 1):
-            if self._lam_sizes[k]:
-                s.set(k, "lam", kept.lam_x[ends[k] - self._lam_sizes[k]:ends[k]])
-        for k in range(N):
-            s.set(k, "pi", kept.lam_g[4 * k:4 * k + 4])
-
     def _lam_layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Where the node X_k's NFZ multipliers sit in a middle stage's ``lam`` and in the
         terminal's, and where a middle stage's entries go in stage 0's (acados orders
@@ -377,14 +375,10 @@ class AcadosNMPC(MPCProblem):
         state = step.state
         pv = self.stage_params(step)
         t0, c0 = time.perf_counter(), time.thread_time()
-        kept = self.stored
-        if not (o.warm_start and step.init == "shift") or kept is None or kept.lam_x is None:
-            self._zero_duals()
-        else:  # the stored plan's multipliers, shifted with it (as nmpc's)
-            if kept is not self._held:  # a failed solve since: acados holds its multipliers
-                self._set_duals(kept)
-            if step.shift > 0:
-                self._shift_duals(step.shift)
+        if not (o.warm_start and step.init == "shift") or self.stored is not self._held:
+            self._zero_duals()  # cold, or acados holds a failed or rejected solve's
+        elif step.shift > 0:  # the stored plan's multipliers, shifted with it (as nmpc's)
+            self._shift_duals(step.shift)
         s.constraints_set(0, "lbx", state)
         s.constraints_set(0, "ubx", state)
         gx, gu = step.guess_x, step.guess_u
@@ -413,11 +407,7 @@ class AcadosNMPC(MPCProblem):
                 "acados_ms": 1e3 * float(np.sum(s.get_stats("time_tot"))),
                 "reg_ms": 1e3 * float(np.sum(s.get_stats("time_reg"))),
                 "call_ms": call_ms, "call_cpu_ms": call_cpu_ms}
-        stored = Stored(0.0, u.copy())
-        if ok and o.warm_start:  # the multipliers belong to the plan, for a later failure
-            stored.lam_x = np.concatenate([np.ravel(s.get(k, "lam")) for k in range(N + 1)])
-            stored.lam_g = np.concatenate([np.ravel(s.get(k, "pi")) for k in range(N)])
-        self._held = stored
+        self._held = stored = Stored(0.0, u.copy())  # acados holds its multipliers
         return ok, answer, info, stored
 
 
