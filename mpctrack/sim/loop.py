@@ -10,7 +10,6 @@ clearance is taken along each flown arc (sampled every ≤ 0.5 m), not only at t
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -32,6 +31,7 @@ from mpctrack.sim.perception import Perception, extra_streams, make_wind
 COUNTERS = ("solver_failures", "fallbacks", "safety_overrides", "answer_violations",
             "cost_term_negative")
 ARC_SAMPLE_M = 0.5  # clearance sample spacing along flown arcs, m
+ARC_CHUNK = 2048  # arcs per batch of _arc_clearances (memory bound)
 
 
 @dataclass
@@ -154,29 +154,36 @@ def _as_banks(decision: Decision, idx: tuple[int, ...]) -> np.ndarray:
     return bank
 
 
-def _arc_clearance(world: Any, states: np.ndarray, banks: np.ndarray,
-                   aircraft: tuple[DubinsAircraft, ...], dt: float,
-                   wind: np.ndarray | None = None,
-                   fractions: dict[int, tuple[np.ndarray, ...]] | None = None
-                   ) -> np.ndarray:
-    """Least NFZ clearance along each UAV's arc for this tick (n,); ``wind`` (n, 2).
-    ``fractions``: a cache of the sample fractions, times and a point buffer by sample
-    count (a run's ticks reuse a few counts; ``np.linspace`` would rebuild the same
-    arrays)."""
-    out = np.empty(len(states))
-    cache = {} if fractions is None else fractions
-    for i, (s, b, ac) in enumerate(zip(states, banks, aircraft, strict=True)):
-        speed = ac.speed if wind is None else ac.speed + float(np.hypot(*wind[i]))
-        m = max(1, math.ceil(speed * dt / ARC_SAMPLE_M))
-        if m not in cache:
+def _arc_clearances(world: Any, uav: np.ndarray, banks: np.ndarray,
+                    aircraft: tuple[DubinsAircraft, ...], dt: float,
+                    wind: np.ndarray | None = None) -> np.ndarray:
+    """Least NFZ clearance along every flown arc (K, n): ``uav`` (K, n, 4) the states at
+    the start of each tick, ``banks`` (K, n) the banks held over it, ``wind`` (K, n, 2).
+
+    Each arc is sampled every ≤ ``ARC_SAMPLE_M`` of its ground path; the simulator calls
+    this once after the loop (no decision reads a clearance) with the ticks of one sample
+    count in (K', m + 1) batches: numpy computes each sample element by element, so the
+    numbers are those of one arc at a time."""
+    k_steps, n = banks.shape
+    out = np.empty((k_steps, n))
+    for i, ac in enumerate(aircraft):
+        speed = (np.full(k_steps, ac.speed) if wind is None else
+                 ac.speed + np.hypot(wind[:, i, 0], wind[:, i, 1]))
+        counts = np.maximum(1, np.ceil(speed * dt / ARC_SAMPLE_M)).astype(int)
+        for m in np.unique(counts):
+            ticks = np.flatnonzero(counts == m)
             frac = np.linspace(0.0, 1.0, m + 1)
-            cache[m] = frac, dt * frac, np.empty((m + 1, 2))
-        frac, tau, xy = cache[m]
-        x, y, _ = arc_step(s[0], s[1], s[2], turn_rate(b, ac.speed, ac.g), ac.speed, tau)
-        if wind is not None:  # air-relative arc plus the drift
-            x, y = x + wind[i, 0] * dt * frac, y + wind[i, 1] * dt * frac
-        xy[:, 0], xy[:, 1] = x, y
-        out[i] = float(world.nfz_clearance(xy).min())
+            tau = dt * frac
+            for lo in range(0, len(ticks), ARC_CHUNK):
+                sel = ticks[lo:lo + ARC_CHUNK]
+                s = uav[sel, i]
+                omega = turn_rate(banks[sel, i], ac.speed, ac.g)[:, None]
+                x, y, _ = arc_step(s[:, 0, None], s[:, 1, None], s[:, 2, None], omega,
+                                   ac.speed, tau[None, :])
+                if wind is not None:  # air-relative arc plus the drift
+                    x = x + wind[sel, i, 0, None] * dt * frac
+                    y = y + wind[sel, i, 1, None] * dt * frac
+                out[sel, i] = world.nfz_clearance(np.stack([x, y], axis=-1)).min(axis=1)
     return out
 
 
@@ -214,7 +221,7 @@ def simulate(formulation: Formulation, planner: str | PlannerSpec | None = None,
     statuses: Counter[str] = Counter()
     d = 0
     has_nfz = world.has_nfz
-    fractions: dict[int, tuple[np.ndarray, ...]] = {}  # _arc_clearance's samples
+    flown = np.zeros((k_steps, n))  # the bank held over each tick
     has_occluders = world.n_occluders > 0
     observers = np.empty((n, 3))
     observers[:, 2] = altitude
@@ -269,11 +276,7 @@ def simulate(formulation: Formulation, planner: str | PlannerSpec | None = None,
         applied = np.array([ac.applied_bank(states[i, 3], bank_cmd[i], dt)
                             for i, ac in enumerate(aircraft)])
         w = None if wind is None else wind.sample(states)
-        if has_nfz:
-            log.clearance[k] = _arc_clearance(world, states, applied, aircraft, dt, w,
-                                              fractions)
-        if has_occluders and log.obstacle_clearance is not None:  # V_is flags (5.5.1)
-            log.obstacle_clearance[k] = world.occluder_clearance(states[:, :2])
+        flown[k] = applied  # the arcs' clearances are taken after the loop
         log.t[k] = t
         log.uav[k] = states
         log.target[k] = tstate
@@ -288,6 +291,15 @@ def simulate(formulation: Formulation, planner: str | PlannerSpec | None = None,
         for i, ac in enumerate(aircraft):
             states[i] = ac.step_array(states[i], bank_cmd[i], dt, None if w is None else w[i])
         target.advance(dt)
+    # 4b the least NFZ clearance along each flown arc, and the occluder clearance at
+    # each tick (the V_is flags, 5.5.1), from the logged states: all ticks at once
+    if has_nfz:
+        log.clearance[:] = _arc_clearances(world, log.uav, flown, aircraft, dt,
+                                           None if wind is None else log.wind)
+    if has_occluders and log.obstacle_clearance is not None:
+        for lo in range(0, k_steps, ARC_CHUNK):
+            log.obstacle_clearance[lo:lo + ARC_CHUNK] = world.occluder_clearance(
+                log.uav[lo:lo + ARC_CHUNK, :, :2])
     wall = time.perf_counter() - wall0
     log.truncate(d)
     metrics = compute_metrics(log.team_visible, log.clearance, log.decision_ms, dt,
