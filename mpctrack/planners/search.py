@@ -142,7 +142,9 @@ def constant_bank_rollout(model: DubinsAircraft, state: np.ndarray, banks: np.nd
     x, y, psi = arc_step(state[0], state[1], state[2], omega, model.speed, tau)
     if model.wind is not None:  # air-relative arc plus the drift
         x, y = x + model.wind[0] * tau, y + model.wind[1] * tau
-    return np.stack(np.broadcast_arrays(x, y, wrap_angle(psi), bank), axis=-1)
+    out = np.empty(np.broadcast_shapes(x.shape, bank.shape) + (4,))  # columns broadcast in
+    out[..., 0], out[..., 1], out[..., 2], out[..., 3] = x, y, wrap_angle(psi), bank
+    return out
 
 
 def greedy_search(model: DubinsAircraft, state: np.ndarray, banks: np.ndarray, n: int,
