@@ -37,6 +37,7 @@ import osqp
 import scipy.sparse as sp
 
 from mpctrack.dynamics.xp import CASADI
+from mpctrack.planners.mpc.buffered import registered
 from mpctrack.planners.mpc.checks import Answer
 from mpctrack.planners.mpc.codegen import compiled_functions
 from mpctrack.planners.mpc.core import MPCOptions, MPCProblem, Step, Stored
@@ -69,6 +70,36 @@ class LTVOptions(MPCOptions):
     osqp_max_iter: int = option("OSQP iteration limit", ge=1, default=20000)
     warm_start_dual: bool = option(
         "warm-start OSQP with the previous duals shifted (primal: zero step)", default=True)
+
+
+class _Dense:
+    """A CasADi function called through its FunctionBuffer (no DM objects per call; see
+    :mod:`mpctrack.planners.mpc.buffered`), its outputs returned as dense 2-D arrays: the
+    numbers of ``np.asarray(DM)`` of the plain call, structural zeros included (the
+    Jacobians and Hessians here are sparse, which :class:`~.buffered.Buffered` refuses).
+    Every input is given (dense)."""
+
+    def __init__(self, f: casadi.Function) -> None:
+        self.f = f
+        self._buf, self._eval, self.args, self.res = registered(f)
+        self.out = []
+        for i in range(f.n_out()):
+            rows, cols = f.sparsity_out(i).get_triplet()
+            self.out.append((tuple(f.size_out(i)), np.asarray(rows, int), np.asarray(cols, int)))
+
+    def __call__(self, *inputs: Any) -> list[np.ndarray]:
+        for a, v in zip(self.args, inputs, strict=True):
+            v = np.asarray(v, float)
+            a[:] = v.ravel(order="F") if v.ndim > 1 else v
+        self._eval()
+        if self._buf.ret():
+            raise RuntimeError(f"{self.f.name()}: evaluation failed (flag {self._buf.ret()})")
+        outs = []
+        for r, (shape, rows, cols) in zip(self.res, self.out, strict=True):
+            full = np.zeros(shape)
+            full[rows, cols] = r
+            outs.append(full)
+        return outs
 
 
 class _Pattern:
@@ -148,6 +179,7 @@ class LTVMPC(MPCProblem):
             lib = compiled_functions("ltv", [self.dyn, self.sub, self.quad])
             if lib is not None:
                 (self.dyn, self.sub, self.quad), self.compiled = lib, True
+        self.dyn, self.sub, self.quad = _Dense(self.dyn), _Dense(self.sub), _Dense(self.quad)
 
     def set_weight(self, name: str, value: float) -> None:
         """:meth:`MPCProblem.set_weight`, and the weight input of the mapped stage terms."""
