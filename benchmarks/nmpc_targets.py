@@ -177,7 +177,10 @@ def part_j(bench: ModuleType, fname: str, variant: str, duration: float, n: int,
         t0, c0 = time.perf_counter(), time.thread_time()
         greedy.decide(obs)
         g_ms.append((1e3 * (time.perf_counter() - t0), 1e3 * (time.thread_time() - c0)))
-        for label, mode, pl in planners:
+        # each round in another order (rotated by one): no solver always runs first, after
+        # the greedy, or right after a solver of its own kind (cache state, measured to move
+        # the per-round ratio by several per cent between runs in a fixed order)
+        for label, mode, pl in planners[i % len(planners):] + planners[:i % len(planners)]:
             t0, c0 = time.perf_counter(), time.thread_time()
             p = pl.plan(obs)
             dec, cpu = 1e3 * (time.perf_counter() - t0), 1e3 * (time.thread_time() - c0)
