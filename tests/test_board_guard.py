@@ -135,7 +135,7 @@ def _guard_planner(**changes: object):
 def test_the_route_keeps_the_evader_in_view_where_it_can() -> None:
     """A wall of hidden cells across the board with one gap: the route goes through the
     gap (every cell in view but its two ends); with no gap, the plain NFZ-clear route."""
-    from mpctrack.games.board import astar
+    from mpctrack.games.routes import astar
     from mpctrack.planners.board_guard import InViewRealiser
 
     real = _guard_planner().real

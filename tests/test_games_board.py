@@ -18,7 +18,6 @@ from mpctrack.games import pure_nash_equilibria
 from mpctrack.games.board import (
     Board,
     agent_map,
-    astar,
     distance_map,
     ground_map,
     local_world,
@@ -37,6 +36,7 @@ from mpctrack.games.payoffs import (
     team_matrix,
     team_matrix_loop,
 )
+from mpctrack.games.routes import astar
 from mpctrack.games.stealth import StealthMap, neighbour_count, shadow_length
 from mpctrack.planners.board import least_regret_profile
 from mpctrack.problem.config import ConfigValueError, FormulationError

@@ -24,13 +24,13 @@ Cell matrices (6.4.1), all vectorised over the cells:
   0 at one board diagonal), :func:`proximity_matrix` (the evader distance matrix for every
   evader cell at once).
 
-:func:`astar` finds the realisation route of 6.7 (Fig. 6.11) on the board.
+:func:`~mpctrack.games.routes.astar` finds the realisation route of 6.7 (Fig. 6.11) on
+the board.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import heapq
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -123,6 +123,10 @@ class Board:
         return np.divmod(np.asarray(k), self.nx)
 
     @cached_property
+    def _corner(self) -> tuple[int, int]:
+        return int(self.corner[0]), int(self.corner[1])
+
+    @cached_property
     def centres(self) -> np.ndarray:
         """Centres of all cells (m, 2), row-major."""
         r, c = np.divmod(np.arange(self.m), self.nx)
@@ -135,6 +139,16 @@ class Board:
     def cell_of(self, xy: np.ndarray, clip: bool = False) -> np.ndarray | int:
         """Index of the cell containing ``xy`` (..., 2); −1 off the board, or the
         nearest cell with ``clip=True``. Cells are half-open ``[x0, x0 + cell)``."""
+        if isinstance(xy, np.ndarray) and xy.shape == (2,):  # one point: the same floats
+            x, y = float(xy[0]) / self.cell, float(xy[1]) / self.cell
+            if abs(x) < 2.0 ** 52 and abs(y) < 2.0 ** 52:  # finite, exact as integers
+                col = math.floor(x) - self._corner[0]
+                row = math.floor(y) - self._corner[1]
+                if not (0 <= col < self.nx and 0 <= row < self.ny):
+                    if not clip:
+                        return -1
+                    col, row = min(max(col, 0), self.nx - 1), min(max(row, 0), self.ny - 1)
+                return row * self.nx + col
         p = np.floor(np.asarray(xy, dtype=float) / self.cell).astype(np.int64) - self.corner
         col, row = p[..., 0], p[..., 1]
         inside = (col >= 0) & (col < self.nx) & (row >= 0) & (row < self.ny)
@@ -426,75 +440,3 @@ class ShadowPairs:
             for i in np.unique(i_p).tolist():
                 self.rows[keys[i]] = rows[i].copy()
         return S
-
-
-# ------------------------------------------------------------------ realisation (6.7)
-
-_SQRT2 = math.sqrt(2.0)
-
-
-def astar(board: Board, passable: np.ndarray, start: int, goal: int) -> list[int] | None:
-    """Shortest 8-connected route of cells ``start → goal`` through ``passable`` cells
-    (thesis 6.7, Fig. 6.11), or None.
-
-    Steps cost their length (1 or √2 cells); the heuristic is the octile distance
-    (admissible and consistent, so the route is optimal). A diagonal step may not cut the
-    corner of an impassable cell. The start cell is allowed even if impassable (the agent
-    is already there). A hand-written A*: the board changes at every decision, and
-    building a networkx graph per decision costs more than searching this one.
-    """
-    nx_ = board.nx
-    ok = np.asarray(passable, dtype=bool).copy()
-    ok[start] = True
-    if not ok[goal]:
-        return None
-    gr, gc = divmod(goal, nx_)
-
-    def h(k: int) -> float:
-        r, c = divmod(k, nx_)
-        dr, dc = abs(r - gr), abs(c - gc)
-        return (dr + dc) + (_SQRT2 - 2.0) * min(dr, dc)
-
-    best = {start: 0.0}
-    parent: dict[int, int] = {}
-    heap = [(h(start), 0.0, start)]
-    done = set()
-    while heap:
-        _, g, k = heapq.heappop(heap)
-        if k in done:
-            continue
-        if k == goal:
-            path = [k]
-            while k in parent:
-                k = parent[k]
-                path.append(k)
-            return path[::-1]
-        done.add(k)
-        r, c = divmod(k, nx_)
-        for dr in (-1, 0, 1):
-            for dc in (-1, 0, 1):
-                if not (dr or dc):
-                    continue
-                rr, cc = r + dr, c + dc
-                if not (0 <= rr < board.ny and 0 <= cc < nx_):
-                    continue
-                n = rr * nx_ + cc
-                if not ok[n] or n in done:
-                    continue
-                if dr and dc and not (ok[r * nx_ + cc] and ok[rr * nx_ + c]):
-                    continue  # no corner cutting
-                g2 = g + (_SQRT2 if dr and dc else 1.0)
-                if g2 < best.get(n, math.inf) - 1e-12:
-                    best[n] = g2
-                    parent[n] = k
-                    heapq.heappush(heap, (g2 + h(n), g2, n))
-    return None
-
-
-def nearest_passable(board: Board, passable: np.ndarray, k: int) -> int | None:
-    """The passable cell closest (Euclidean, then lowest index) to cell ``k``."""
-    ok = np.flatnonzero(np.asarray(passable, dtype=bool))
-    if not len(ok):
-        return None
-    d = np.linalg.norm(board.centres[ok] - board.centres[k], axis=1)
-    return int(ok[np.argmin(d)])

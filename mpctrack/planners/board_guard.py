@@ -39,8 +39,9 @@ from typing import Any
 
 import numpy as np
 
-from mpctrack.games.board import Board, astar, distance_map, visibility
+from mpctrack.games.board import Board, distance_map, visibility
 from mpctrack.games.payoffs import BoardGame, pursuer_matrix, zero_sum_matrix
+from mpctrack.games.routes import astar
 from mpctrack.interfaces import Context, Observation
 from mpctrack.planners.board import BoardOptions, BoardPlanner, CellRealiser
 from mpctrack.problem.config import option

@@ -18,8 +18,6 @@ from mpctrack.games import GameSolverError
 from mpctrack.games.board import (
     Board,
     ShadowPairs,
-    astar,
-    nearest_passable,
     nfz_map,
     proximity_matrix,
     shadow_map,
@@ -33,6 +31,7 @@ from mpctrack.games.payoffs import (
     build_game,
     evader_utility,
 )
+from mpctrack.games.routes import astar, nearest_passable
 from mpctrack.interfaces import Context
 from mpctrack.planners.reactive.guidance import l1_bank_to_point
 from mpctrack.planners.safety import GuardOptions, guarded, make_guard

@@ -30,13 +30,12 @@ import numpy as np
 from mpctrack.dynamics.xp import wrap_angle
 from mpctrack.games.board import (
     Board,
-    astar,
     footprint_clearance,
-    nearest_passable,
     shadow_map,
     visibility,
 )
 from mpctrack.games.payoffs import BoardGame, EvaderWeights, build_game, evader_utility
+from mpctrack.games.routes import astar, nearest_passable
 from mpctrack.games.stealth import StealthMap, shadow_length
 from mpctrack.interfaces import Context
 from mpctrack.problem.config import ConfigValueError, option
