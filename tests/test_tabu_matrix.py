@@ -1,7 +1,8 @@
 """Issue 26: tabu_search over matrices (its best responses computed once per column and row,
 mpctrack.games.solvers.pure._MatrixSource) walks exactly as tabu_search_lazy over a payoff
 callable (the lazy cache, cell by cell): the same answer, steps, evaluation count, budget
-stops and random draws, on games with many ties, with and without pure equilibria."""
+stops and random draws, on games with many ties, with and without pure equilibria; and
+so do the searches of one TabuTables that resume walks met before at their first draw."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from collections import deque
 import numpy as np
 
 from mpctrack.games.solvers.pure import (
+    TabuTables,
     _best_non_tabu_neighbour,
     _MatrixSource,
     pure_nash_equilibria,
@@ -76,7 +78,7 @@ def test_fast_best_deviation_equals_the_array_rule() -> None:
         m, n = int(rng.integers(1, 7)), int(rng.integers(1, 7))
         A = rng.integers(-2, 3, (m, n)).astype(float)
         B = rng.integers(-2, 3, (m, n)).astype(float)
-        src = _MatrixSource(A, B, None)
+        src = _MatrixSource(TabuTables(A, B), None)
         profiles = list(itertools.product(range(m), range(n)))
         i, j = profiles[int(rng.integers(len(profiles)))]
         k = int(rng.integers(0, len(profiles) + 1))
@@ -85,3 +87,31 @@ def test_fast_best_deviation_equals_the_array_rule() -> None:
         assert src.best_deviation((i, j), tabu) == want
         checked += want is None
     assert checked > 5  # every deviation tabu, some of the time
+
+
+def test_tables_resume_walks_exactly() -> None:
+    rng = np.random.default_rng(4)
+    resumed = ended = 0
+    for game in range(40):
+        m, n = int(rng.integers(2, 9)), int(rng.integers(2, 9))
+        A = rng.integers(0, 4, (m, n)).astype(float)
+        B = -A + rng.integers(0, 2 + game % 3, (m, n))
+        tables = TabuTables(A, B)
+        starts = [(int(rng.integers(m)), int(rng.integers(n))) for _ in range(3)]
+        for call in range(12):  # starts and options recur, the random streams do not
+            kw: dict = {"start": starts[call % 3], "max_steps": [40, 7, 300][game % 3],
+                        "tabu_size": [3, 32][call % 2], "restart_after": [None, 4][game % 2]}
+            if call % 4 == 3:
+                kw["max_evals"] = m * n - 1
+            before = len(tables.prefixes)
+            r1, r2 = (np.random.default_rng([game, call]) for _ in range(2))
+            got = outcome(tables.search(rng=r1, **kw), r1)
+            lazy = tabu_search_lazy(lambda i, j, A=A, B=B: (float(A[i, j]), float(B[i, j])),
+                                    A.shape, rng=r2, **kw)
+            assert got == outcome(lazy, r2), (game, call, kw)
+            if len(tables.prefixes) == before:
+                kind = tables.prefixes[(kw["start"], kw["max_steps"], kw.get("max_evals"),
+                                        kw["tabu_size"], kw["restart_after"] or m + n)][0]
+                resumed += kind == "draw"
+                ended += kind == "end"
+    assert resumed > 50 and ended > 20

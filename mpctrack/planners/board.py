@@ -63,7 +63,6 @@ from mpctrack.games import (
     minimax_one_ply,
     pareto_joint,
     sample_mixed,
-    tabu_search,
     utility_max,
 )
 from mpctrack.games.payoffs import (
@@ -75,6 +74,7 @@ from mpctrack.games.payoffs import (
     zero_sum_matrix,
 )
 from mpctrack.games.solvers._checks import argmax
+from mpctrack.games.solvers.pure import TabuTables
 from mpctrack.games.solvers.strategic import least_regret_profile, play_equilibrium
 from mpctrack.interfaces import Context, Decision, Observation
 from mpctrack.planners.board_model import (
@@ -136,8 +136,10 @@ class BoardPlanner:
             return int(res.pure[0]), info
         B = _cached(memo, "B", lambda: evader_matrix(game, o))
         if rule == "nash":
-            res = tabu_search(A, B, start=(i_now, j_now), rng=self.rng,
-                              max_steps=self.opts.tabu_steps, max_evals=self.opts.tabu_evals)
+            # the board's best responses, and its walks up to their first random draw
+            tables = _cached(memo, "tabu", lambda: TabuTables(A, B))
+            res = tables.search(start=(i_now, j_now), rng=self.rng,
+                                max_steps=self.opts.tabu_steps, max_evals=self.opts.tabu_evals)
             info["iterations"] = res.iterations
             if res.pure is not None:
                 i, j = res.pure

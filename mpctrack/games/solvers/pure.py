@@ -28,6 +28,7 @@ from mpctrack.games.solvers._checks import (
 from mpctrack.games.solvers.result import GameSolution
 
 __all__ = [
+    "TabuTables",
     "pure_nash_equilibria",
     "tabu_pure_nash",
     "tabu_pure_nash_lazy",
@@ -137,21 +138,49 @@ class _PayoffCache:
         return _best_non_tabu_neighbour(self.column_a(j), self.row_b(i), profile, tabu)
 
 
-class _MatrixSource:
-    """The payoff source of :func:`tabu_search`: both matrices known, each column's and
-    row's best response computed once (the same maxima and first-index argmaxes as
-    :class:`_PayoffCache` finds), evaluations counted as the lazy cache counts them:
-    the cells of the columns of ``A`` and rows of ``B`` read so far, budget included."""
+class TabuTables:
+    """What every tabu search of one bimatrix game ``(A, B)`` reads (thesis 6.5.3),
+    computed once: each column's and row's best response (the same maxima and
+    first-index argmaxes as :class:`_PayoffCache` finds), their orders, and the walks
+    already taken up to their first random draw.
 
-    def __init__(self, A: np.ndarray, B: np.ndarray, max_evals: int | None) -> None:
-        self.a, self.b = A, B
-        self.m, self.n = A.shape
-        self._col_max, self._col_arg = A.max(axis=0).tolist(), A.argmax(axis=0).tolist()
-        self._row_max, self._row_arg = B.max(axis=1).tolist(), B.argmax(axis=1).tolist()
+    A walk from a given start is deterministic until it first restarts from a random
+    profile (or ends), so :meth:`search` from a start met before resumes at that draw
+    with the state the walk had there: the same answer, counts and draws as
+    :func:`tabu_search` (``A``, ``B`` must not change while the tables are used)."""
+
+    def __init__(self, A: object, B: object) -> None:
+        self.a, self.b = as_pair(A, B)
+        self.col_max, self.col_arg = self.a.max(axis=0).tolist(), self.a.argmax(axis=0).tolist()
+        self.row_max, self.row_arg = self.b.max(axis=1).tolist(), self.b.argmax(axis=1).tolist()
+        self.col_orders: dict[int, list[int]] = {}
+        self.row_orders: dict[int, list[int]] = {}
+        self.prefixes: dict[tuple, tuple] = {}
+
+    def search(self, *, start: tuple[int, int] | None = None,
+               rng: np.random.Generator | None = None, max_steps: int | None = None,
+               max_evals: int | None = None, tabu_size: int = 32,
+               restart_after: int | None = None) -> GameSolution:
+        """:func:`tabu_search` of ``(A, B)`` with these options."""
+        t0 = time.perf_counter()
+        max_evals = None if max_evals is None else check_positive_int(max_evals, "max_evals")
+        return _search(_MatrixSource(self, max_evals), self.a.shape, start, rng, max_steps,
+                       tabu_size, restart_after, t0, self.prefixes)
+
+
+class _MatrixSource:
+    """The payoff source of :func:`tabu_search`: both matrices known (their best responses
+    in :class:`TabuTables`), evaluations counted as the lazy cache counts them: the cells
+    of the columns of ``A`` and rows of ``B`` read so far, budget included."""
+
+    def __init__(self, tables: TabuTables, max_evals: int | None) -> None:
+        self.a, self.b, self.tables = tables.a, tables.b, tables
+        self.m, self.n = tables.a.shape
+        self._col_max, self._col_arg = tables.col_max, tables.col_arg
+        self._row_max, self._row_arg = tables.row_max, tables.row_arg
         self._cols: set[int] = set()
         self._rows: set[int] = set()
-        self._col_orders: dict[int, list[int]] = {}
-        self._row_orders: dict[int, list[int]] = {}
+        self._col_orders, self._row_orders = tables.col_orders, tables.row_orders
         self.evaluations = 0
         self._max_evals = max_evals
 
@@ -310,9 +339,13 @@ def tabu_search_lazy(
 
 def _search(cache: _PayoffCache | _MatrixSource, shape: Profile, start: object,
             rng: np.random.Generator | None, max_steps: int | None, tabu_size: int,
-            restart_after: int | None, t0: float) -> GameSolution:
+            restart_after: int | None, t0: float,
+            prefixes: dict[tuple, tuple] | None = None) -> GameSolution:
     """The walk of :func:`tabu_search_lazy` over a payoff source (its options checked
-    here, ``shape`` and ``max_evals`` by the caller)."""
+    here, ``shape`` and ``max_evals`` by the caller). ``prefixes``: the walks of a
+    :class:`TabuTables`, by start and options, up to their first random draw — the
+    walk's state there (``("draw", steps, tabu, columns, rows, evaluations)``), or its
+    answer when it ended first (``("end", status, profile, steps, evaluations)``)."""
     m, n = shape
     profile = None if start is None else check_profile(start, shape)
     rng = check_rng(rng)
@@ -322,31 +355,48 @@ def _search(cache: _PayoffCache | _MatrixSource, shape: Profile, start: object,
         m + n if restart_after is None else restart_after, "restart_after"
     )
 
+    key = None
     if profile is None:
         profile = _random_profile(rng, shape, tabu)
-    steps = since_restart = 0
-    try:
-        while steps < max_steps:
-            steps += 1
-            nxt, is_ne = _tabu_move(cache, profile, tabu)
-            if is_ne:
-                i, j = profile
-                return GameSolution.of_pure(
-                    profile,
-                    shape,
-                    (cache.a[i, j], cache.b[i, j]),
-                    status="nash",
-                    iterations=steps,
-                    time_s=time.perf_counter() - t0,
-                    evaluations=cache.evaluations,
-                )
-            tabu.append(profile)
-            since_restart += 1
-            if nxt is None or since_restart >= restart_after:
-                nxt, since_restart = _random_profile(rng, shape, tabu), 0
-            profile = nxt
-    except _BudgetExhausted:
-        pass
+    elif prefixes is not None:
+        key = (profile, max_steps, cache._max_evals, tabu.maxlen, restart_after)
+    record = None if key is None else prefixes.get(key)  # type: ignore[union-attr]
+    status, steps, since_restart = "budget", 0, 0
+    if record is not None and record[0] == "end":
+        _, status, profile, steps, cache.evaluations = record
+    else:
+        if record is not None:  # resume at the walk's first random draw
+            _, steps, kept, cols, rows, cache.evaluations = record
+            tabu.extend(kept)
+            cache._cols, cache._rows = set(cols), set(rows)
+            profile = _random_profile(rng, shape, tabu)
+        fresh = key is not None and record is None  # keep this walk's prefix
+        try:
+            while steps < max_steps:
+                steps += 1
+                nxt, is_ne = _tabu_move(cache, profile, tabu)
+                if is_ne:
+                    status = "nash"
+                    break
+                tabu.append(profile)
+                since_restart += 1
+                if nxt is None or since_restart >= restart_after:
+                    if fresh:
+                        prefixes[key] = ("draw", steps, tuple(tabu), tuple(cache._cols),
+                                         tuple(cache._rows), cache.evaluations)
+                        fresh = False
+                    nxt, since_restart = _random_profile(rng, shape, tabu), 0
+                profile = nxt
+        except _BudgetExhausted:
+            pass
+        if fresh:
+            prefixes[key] = ("end", status, profile, steps, cache.evaluations)
+    if status == "nash":
+        i, j = profile
+        return GameSolution.of_pure(profile, shape, (cache.a[i, j], cache.b[i, j]),
+                                    status="nash", iterations=steps,
+                                    time_s=time.perf_counter() - t0,
+                                    evaluations=cache.evaluations)
     return GameSolution(
         (), (), "budget", steps, time.perf_counter() - t0, evaluations=cache.evaluations
     )
@@ -358,19 +408,7 @@ def tabu_search(A: object, B: object, **options: Any) -> GameSolution:
     callable: each column's and row's best response is computed once, vectorised
     (:class:`_MatrixSource`), instead of re-reading the column and the row at every step
     (measured on 100 searches of ch6-medium boards, 300 steps each: 12-19 ms -> 2.3 ms)."""
-    t0 = time.perf_counter()
-    A_arr, B_arr = as_pair(A, B)
-    return _search_matrices(A_arr, B_arr, t0, **options)
-
-
-def _search_matrices(A: np.ndarray, B: np.ndarray, t0: float, *,
-                     start: tuple[int, int] | None = None,
-                     rng: np.random.Generator | None = None, max_steps: int | None = None,
-                     max_evals: int | None = None, tabu_size: int = 32,
-                     restart_after: int | None = None) -> GameSolution:
-    max_evals = None if max_evals is None else check_positive_int(max_evals, "max_evals")
-    return _search(_MatrixSource(A, B, max_evals), A.shape, start, rng, max_steps, tabu_size,
-                   restart_after, t0)
+    return TabuTables(A, B).search(**options)
 
 
 def tabu_pure_nash(A: object, B: object, **options: Any) -> Profile | None:
