@@ -19,6 +19,7 @@ from mpctrack.sim.loop import simulate
 @pytest.mark.parametrize("name,planner,duration", [
     ("ch6-medium", "nash", 30.0), ("ch6-medium-tall", "mixed-br", 30.0),
     ("ch6-high", "mixed", 20.0), ("ch6-high", "local-minimax", 20.0),
+    ("ch6-high-guard", "guard", 20.0),
     ("ch6-four-occluders", "team-mixed", 12.0), ("ch6-four-occluders", "coop-nash", 12.0),
     ("ch6-four-occluders", "hierarchical", 12.0)])
 def test_run_same_with_and_without_game_store(name: str, planner: str, duration: float,

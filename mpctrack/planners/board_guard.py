@@ -44,6 +44,7 @@ from mpctrack.games.payoffs import BoardGame, pursuer_matrix, zero_sum_matrix
 from mpctrack.games.routes import astar
 from mpctrack.interfaces import Context, Observation
 from mpctrack.planners.board import BoardOptions, BoardPlanner, CellRealiser
+from mpctrack.planners.board_model import _cached
 from mpctrack.problem.config import option
 from mpctrack.problem.registry import register_planner
 
@@ -133,12 +134,14 @@ class BoardGuardPlanner(BoardPlanner):
 
     def _choose(self, game: BoardGame, state: np.ndarray, i_now: int, j_now: int
                 ) -> tuple[int, dict[str, Any]]:
-        o = self.opts
-        A = pursuer_matrix(game, o)
+        o, memo = self.opts, self.model.memo(game)  # what the board alone gives, kept
+        A = _cached(memo, "A", lambda: pursuer_matrix(game, o))
         # the evader's best reply minimises Z = A − v(j)/c (strategically zero-sum game);
         # with weights that are not, A itself (the pursuer's own worst case)
-        Z = A if self.zero_sum is None else zero_sum_matrix(A, game, o, self.zero_sum)
-        escape = escape_set(game.board, game.ground == 0, j_now, o.escape_cells)
+        Z = A if self.zero_sum is None else _cached(
+            memo, "Z", lambda: zero_sum_matrix(A, game, o, self.zero_sum))
+        escape = _cached(memo, ("escape", j_now), lambda: escape_set(
+            game.board, game.ground == 0, j_now, o.escape_cells))
         if o.w_move > 0:  # u(i): a pursuer-only term, so the game stays strategically zero-sum
             Z = Z + o.w_move * distance_map(game.board, state[:2])[:, None]
         values = guarded_values(Z, escape, game.nfz)
