@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import shapely
 
 from mpctrack import find_formulation, load_formulation
@@ -71,3 +72,14 @@ def test_one_segment_is_the_batch_and_all_convex_is_the_general_form() -> None:
     convex = a > 0
     alone = min_convex_quadratic(a[convex], bq[convex], cq[convex], lo[convex], hi[convex])
     assert np.array_equal(alone, mixed[convex])
+
+
+def test_points_must_be_pairs() -> None:
+    """A state (x, y, ψ, …) is not a point: the distances would read its first two numbers
+    for discs and misread a polygon's (reshape), so any other last axis is refused."""
+    world = load_formulation(find_formulation("demo-arena")).world
+    for bad in (np.zeros(3), np.zeros((5, 4)), np.zeros((2, 3, 1))):
+        with pytest.raises(ValueError, match="shape"):
+            world.nfz_clearance(bad)
+        with pytest.raises(ValueError, match="shape"):
+            signed_distance(bad, (), ())

@@ -98,7 +98,7 @@ class NFZGuard:
             s = ac.step_array(s, hold_banks, dt)
             hold_xy.append(s[:, :2])
             owed.append(gust * (j + 1) * dt)
-        worst_hold = self._least(hold_xy, owed, c)
+        worst_hold = self._least(hold_xy, owed)
         t_hold = self.n_hold * dt
         # both sides in one (2c,) batch, rows [:c] left (−φ_max), [c:] right (+φ_max): numpy
         # works element by element, so each row's numbers equal a one-side rollout's
@@ -114,18 +114,16 @@ class NFZGuard:
             e = ac.step_array(e, cmd, self.loop_dt)
             esc_xy.append(e[:, :2])
             owed.append(gust * (t_roll + (j + 1) * self.loop_dt))
-        worst = self._least(esc_xy, owed, 2 * c)
+        worst = self._least(esc_xy, owed)
         best_escape = np.maximum(worst[:c], worst[c:])
         if self.upwind is not None:
             up = self._upwind_escape(np.concatenate([s, s]), np.repeat([-1.0, 1.0], c), t_hold)
             best_escape = np.maximum(best_escape, np.maximum(up[:c], up[c:]))
         return np.minimum(worst_hold, best_escape)
 
-    def _least(self, xy: list[np.ndarray], owed: list[float], c: int) -> np.ndarray:
-        """min over samples j of clearance(xy[j]) − owed[j], per row (c,); +inf without
-        samples."""
-        if not xy:
-            return np.full(c, np.inf)
+    def _least(self, xy: list[np.ndarray], owed: list[float]) -> np.ndarray:
+        """min over samples j of clearance(xy[j]) − owed[j], per row (every phase has a
+        sample: n_hold ≥ 1, n_loop = 24)."""
         clear = self.world.nfz_clearance(np.stack(xy)) - np.array(owed)[:, None]
         return clear.min(axis=0)
 
@@ -150,7 +148,7 @@ class NFZGuard:
             t += h
             xy.append(e[:, :2])
             owed.append(gust * t)
-        return self._least(xy, owed, len(s))
+        return self._least(xy, owed)
 
     def filter(self, state: np.ndarray, bank_cmd: float) -> tuple[float, bool]:
         """The command to fly and whether it differs from ``bank_cmd``."""

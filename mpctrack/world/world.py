@@ -45,6 +45,8 @@ def signed_distance(xy: np.ndarray, discs: tuple[tuple[np.ndarray, np.ndarray], 
     ``boundaries``: the polygons' boundaries when the caller keeps them (``.boundary``
     builds a new geometry at every access)."""
     xy = np.asarray(xy, dtype=float)
+    if xy.shape[-1:] != (2,):
+        raise ValueError(f"points must have shape (..., 2), not {xy.shape}")
     out = np.full(xy.shape[:-1], np.inf)
     x, y = xy[..., 0, None], xy[..., 1, None]
     for centers, radii in discs:
