@@ -7,6 +7,7 @@ cylinder is near."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from mpctrack.world.world import DiscOccluders, World
 
@@ -54,3 +55,31 @@ def test_a_sight_line_just_inside_an_occluders_edge_is_blocked() -> None:
     for y, seen in ((10.0 - 1e-5, False), (10.0 + 1e-5, True)):
         got = w.line_of_sight(np.array([[50.0, y, 50.0]]), np.array([[-50.0, y]]))
         assert got.tolist() == [seen], y
+
+
+def test_two_segments_keep_their_own_numbers() -> None:
+    """Issue 26: one segment is tested on its own scalars, a batch pair by pair; two
+    segments, one blocked and one clear, are not one segment twice."""
+    # both segments' boxes meet the cylinder's: the first runs through its centre, the
+    # second passes 18.6 m from it
+    w = world("cylinder", (50.0, 0.0), 10.0, 100.0)
+    obs = np.array([[100.0, 0.0, 50.0], [100.0, 40.0, 50.0]])
+    both = w.line_of_sight(obs, np.zeros((2, 2)))
+    assert both.tolist() == [False, True]
+    assert [w.line_of_sight(obs[i:i + 1], TARGET)[0] for i in range(2)] == both.tolist()
+    assert w.line_of_sight(obs[::-1], np.zeros((2, 2))).tolist() == [True, False]
+
+
+def test_no_segment_gives_an_empty_answer() -> None:
+    w = world("dome", (50.0, 50.0), 10.0, 30.0)
+    got = w.line_of_sight(np.zeros((0, 3)), np.zeros((0, 2)))
+    assert isinstance(got, np.ndarray) and got.shape == (0,) and got.dtype == bool
+    assert w.line_of_sight(np.zeros((0, 4, 3)), np.zeros((4, 2))).shape == (0, 4)
+
+
+def test_distances_refuse_states_for_points() -> None:
+    """A (…, 4) state is not a point: the message says what shape is wanted."""
+    w = World(BOUNDS, nfz_centers=np.array([[0.0, 0.0]]), nfz_radii=np.array([10.0]))
+    assert float(w.nfz_clearance(np.array([20.0, 0.0]))) == 10.0
+    with pytest.raises(ValueError, match=r"shape \(\.\.\., 2\)"):
+        w.nfz_clearance(np.array([20.0, 0.0, 0.3, 0.0]))
