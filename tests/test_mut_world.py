@@ -83,3 +83,12 @@ def test_distances_refuse_states_for_points() -> None:
     assert float(w.nfz_clearance(np.array([20.0, 0.0]))) == 10.0
     with pytest.raises(ValueError, match=r"shape \(\.\.\., 2\)"):
         w.nfz_clearance(np.array([20.0, 0.0, 0.3, 0.0]))
+
+
+def test_one_observer_row_against_a_row_of_targets_broadcasts() -> None:
+    """Observers (1, 3) and targets (1, 4, 2): leading shapes (1,) and (1, 4) broadcast to
+    (1, 4), though both start with 1."""
+    w = world("cylinder", (50.0, 0.0), 10.0, 100.0)
+    tgt = np.array([[[0.0, 0.0], [0.0, 40.0], [200.0, 0.0], [0.0, -40.0]]])
+    got = w.line_of_sight(np.array([[100.0, 0.0, 50.0]]), tgt)
+    assert got.shape == (1, 4) and got.tolist() == [[False, True, True, True]]
