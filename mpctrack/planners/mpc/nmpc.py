@@ -23,18 +23,16 @@ Option ``transcription = "single-shooting"`` condenses it instead: the N bank co
 measured X_0 (a parameter), rate and NFZ constraints functions of the banks — each RTI step
 one small dense QP (:meth:`NMPC._build_condensed`).
 
-Solvers (option ``solver``, one planner): ``ipopt``; ``sqpmethod`` with a QP solver
-(``qpsol``: ``piqp`` by default, ``qrqp``, ``osqp``, ``hpipm``, ``proxqp``, ``highs``, and
-the dense active-set ``daqp``, ``qpoases``);
-``fatrop`` (structure detected); ``rti`` — real-time iteration, one full SQP step from the
-shifted solution (:mod:`.rti`). Refused, measured (tests/test_nmpc_qp.py): hpipm with NFZ
-slacks or condensed, DAQP with NFZ slacks in multiple shooting, fatrop condensed.
+Solvers (option ``solver``): ``ipopt``; ``sqpmethod`` with a QP solver (``qpsol``: ``piqp``
+by default, ``qrqp``, ``osqp``, ``hpipm``, ``proxqp``, ``highs``, ``daqp``, ``qpoases``);
+``fatrop`` (structure detected); ``rti``, one full SQP step from the shifted solution
+(:mod:`.rti`). Refused, measured (test_nmpc_qp.py): hpipm with NFZ slacks or condensed, DAQP
+with NFZ slacks in multiple shooting, fatrop condensed.
 
 The NLP is one SX graph; with ``compile`` (default on where a C compiler is found) the
 solver evaluates C generated from it (:mod:`mpctrack.planners.mpc.codegen`, cached on disk
-per structure). Each decision's info carries the solve's function-evaluation and QP times
-(``fun_ms``, ``qp_ms``; CPU: ``fun_cpu_ms``, ``qp_cpu_ms``) and of the whole solver call
-(``call_ms``, ``call_cpu_ms``, thread CPU) beside ``prepare_ms`` and ``solve_ms``.
+per structure). Each decision's info carries ``fun_ms``, ``qp_ms`` (CPU: ``fun_cpu_ms``,
+``qp_cpu_ms``), the solver call's ``call_ms``, ``call_cpu_ms``, ``prepare_ms``, ``solve_ms``.
 """
 
 from __future__ import annotations
@@ -84,10 +82,9 @@ class NMPCOptions(MPCOptions):
         default="multiple-shooting")
     convexify: Literal["eigen-reflect", "eigen-clip", "regularize"] = option(
         "sqpmethod/rti Hessian convexification (exact Hessian only)", default="eigen-reflect")
-    convexify_margin: float = option(
-        "sqpmethod/rti: smallest eigenvalue the convexified Hessian keeps (CasADi's "
-        "convexify_margin; 1e-7 is sqpmethod's default, 1e-4 acados MIRROR's ε)",
-        gt=0, le=1.0, default=1e-7)
+    convexify_margin: float = option("sqpmethod/rti: smallest eigenvalue the convexified "
+                                     "Hessian keeps (1e-7: sqpmethod's default; 1e-4: acados "
+                                     "MIRROR's ε)", gt=0, le=1.0, default=1e-7)
     hessian: Literal["exact", "gauss-newton"] = option(
         "sqpmethod/rti Hessian: exact (of the Lagrangian, convexified) or gauss-newton "
         "(generalised Gauss-Newton of the cost's residuals, mpctrack.costs.residuals: "
@@ -475,26 +472,25 @@ def _nmpc(ctx: Context, opts: NMPCOptions) -> NMPC:
     """CasADi NMPC of the chapter-5 cost (ipopt | sqpmethod | fatrop | rti)."""
     if opts.solver == "fatrop" and not casadi.has_nlpsol("fatrop"):
         raise ConfigValueError("solver", "the installed CasADi has no fatrop plugin")
-    if opts.solver in ("sqpmethod", "rti") and not casadi.has_conic(opts.qpsol):
+    sqp = opts.solver in ("sqpmethod", "rti")  # the solvers with a QP solver of their own
+    if sqp and not casadi.has_conic(opts.qpsol):
         raise ConfigValueError("qpsol", f"the installed CasADi has no {opts.qpsol} plugin")
-    if opts.solver in ("sqpmethod", "rti") and opts.qpsol == "hpipm" and opts.nfz_slack > 0:
+    if sqp and opts.qpsol == "hpipm" and opts.nfz_slack > 0:
         raise ConfigValueError("nfz_slack", "CasADi's hpipm interface mis-solves the QPs with "
                                             "NFZ slacks (measured); use qrqp or nfz_slack = 0")
-    if opts.hessian == "gauss-newton" and opts.solver not in ("sqpmethod", "rti"):
+    if opts.hessian == "gauss-newton" and not sqp:
         raise ConfigValueError("hessian", "gauss-newton is a Hessian of sqpmethod and rti")
     if opts.hessian == "gauss-newton" and opts.fov_smooth_moving_m > 0:
         raise ConfigValueError("fov_smooth_moving_m", "the Gauss-Newton residuals take a "
                                                       "constant δ; use hessian = exact")
     condensed = opts.transcription == "single-shooting"
     if condensed and opts.solver == "fatrop":
-        raise ConfigValueError("transcription", "fatrop needs the stage structure of "
-                                                "multiple-shooting")
-    if condensed and opts.solver in ("sqpmethod", "rti") and opts.qpsol == "hpipm":
+        raise ConfigValueError("transcription", "fatrop needs multiple-shooting's stages")
+    if condensed and sqp and opts.qpsol == "hpipm":
         raise ConfigValueError("transcription", "CasADi's hpipm interface finds no stage "
                                                 "structure in the condensed QP (it fails to "
                                                 "build); use daqp or qpoases")
-    if (not condensed and opts.solver in ("sqpmethod", "rti") and opts.qpsol == "daqp"
-            and opts.nfz_slack > 0):
+    if not condensed and sqp and opts.qpsol == "daqp" and opts.nfz_slack > 0:
         raise ConfigValueError("nfz_slack", "DAQP mis-solves the multiple-shooting QPs with "
                                             "NFZ slacks (measured, tests/test_nmpc_qp.py); use "
                                             "transcription = single-shooting or qpoases")
