@@ -33,6 +33,9 @@ def nfz_world(draw):
     return world, ac, np.array([*start, heading, 0.0]), rng
 
 
+FRACS = np.linspace(0, 1, 5)[1:]
+
+
 @given(nfz_world(), st.sampled_from(["nfz-seeker", "random"]))
 def test_guard_keeps_adversarial_planner_out(case, mode):
     world, ac, state, rng = case
@@ -48,12 +51,12 @@ def test_guard_keeps_adversarial_planner_out(case, mode):
             else:
                 cmd = rng.uniform(-ac.bank_max, ac.bank_max)
             bank, _ = guard.filter(state, cmd)
-        nxt = ac.step_array(state, np.array(bank), dt)
-        # exact-ish clearance along the arc: fine sampling
-        for f in np.linspace(0, 1, 5)[1:]:
-            mid = ac.step_array(state, np.array(bank), dt * f)
-            worst = min(worst, float(world.nfz_clearance(mid[:2])))
-        state = nxt
+        # exact-ish clearance along the arc: fine sampling, the 4 sub-steps in one call
+        # (element by element, the numbers of one step_array per sub-step); the last one
+        # is the next state
+        mid = ac.step_array(np.repeat(state[None], 4, axis=0), np.full(4, bank), dt * FRACS)
+        worst = min(worst, float(world.nfz_clearance(mid[:, :2]).min()))
+        state = mid[-1]
     assert worst >= 0.0, f"entered a NFZ (clearance {worst:.2f} m)"
 
 
