@@ -137,7 +137,9 @@ TARGETS: dict[str, tuple[str, ...]] = {
     "mpctrack/costs/scene.py": ("Scene.near",),
     # the zero-sum game solver (6)
     "mpctrack/games/solvers/zero_sum.py": ("_normalise", "_equilibrium_gap", "_gap_tolerance",
-                                           "solve_zero_sum", "_linprog_zero_sum"),
+                                           "solve_zero_sum", "_linprog_zero_sum",
+                                           "_RestrictedGame.add_col",
+                                           "_RestrictedGame.col_block"),
     # the result tables: report cells and the findings' statistics
     "mpctrack/experiments/report.py": ("mean_ci", "fmt", "summarize"),
     "mpctrack/reproduce/spec.py": ("_total", "_min", "_fmt_clipped", "findings", "_delta",
@@ -166,7 +168,10 @@ TARGETS: dict[str, tuple[str, ...]] = {
                                             "bimatrix_equilibrium"),
     # the board solvers' pure-equilibrium check (eq. 6.17-6.18) and one tabu step (6.5.3)
     "mpctrack/games/solvers/pure.py": ("pure_nash_equilibria", "_tabu_move",
-                                       "_best_non_tabu_neighbour"),
+                                       "_best_non_tabu_neighbour", "_MatrixSource._count",
+                                       "_MatrixSource.gains", "_MatrixSource._order",
+                                       "_MatrixSource.best_deviation", "_search",
+                                       "TabuTables.__init__", "TabuTables.search"),
     # compare: solver labels, references' certification and gap bound, gaps, the summary
     # and the profiles' data
     "mpctrack/experiments/compare.py": ("parse_label",),
@@ -218,7 +223,7 @@ AREAS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                 "tests/test_costs.py::test_scene_near_keeps_every_cost")),
     "zero_sum": (("mpctrack/games/solvers/zero_sum.py",),
                  ("tests/test_games_solvers.py", "tests/test_mutation_kills.py",
-                  "tests/test_zero_sum_tolerance.py")),
+                  "tests/test_zero_sum_tolerance.py", "tests/test_games_do_block.py")),
     "report": (("mpctrack/experiments/report.py", "mpctrack/reproduce/spec.py",
                 "mpctrack/reproduce/table.py", "mpctrack/reproduce/stats.py"),
                ("tests/test_stats.py", "tests/test_findings.py", "tests/test_report_layer.py",
@@ -234,7 +239,9 @@ AREAS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "game_checks": (("mpctrack/games/solvers/bimatrix.py", "mpctrack/games/solvers/strategic.py"),
                     ("tests/test_game_tolerances.py", "tests/test_bimatrix.py",
                      "tests/test_games_mixed.py::test_bimatrix_equilibrium_is_a_nash_point")),
-    "pure": (("mpctrack/games/solvers/pure.py",), ("tests/test_mut_pure.py",)),
+    "pure": (("mpctrack/games/solvers/pure.py",), ("tests/test_mut_pure.py",
+                                                    "tests/test_tabu_matrix.py",
+                                                    "tests/test_tabu_walk.py")),
     # a two-instance, two-solver compare computed by hand
     "compare": (("mpctrack/experiments/compare.py", "mpctrack/experiments/references.py",
                  "mpctrack/experiments/compare_report.py", "mpctrack/experiments/compare_stats.py"),
