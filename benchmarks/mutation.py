@@ -124,7 +124,8 @@ EQUIVALENTS = ROOT / "benchmarks" / "mutation-equivalents.toml"
 TARGETS: dict[str, tuple[str, ...]] = {
     # the NFZ guard (thesis 3.3.1, Fig. 5.2)
     "mpctrack/planners/safety.py": ("NFZGuard.__init__", "NFZGuard._min_clearance",
-                                    "NFZGuard._upwind_escape", "NFZGuard.filter",
+                                    "NFZGuard._least", "NFZGuard._upwind_escape",
+                                    "NFZGuard.filter",
                                     "guard_wind", "make_guard", "guarded"),
     # exact line of sight and NFZ clearance (3.3)
     "mpctrack/world/world.py": ("signed_distance", "World.nfz_clearance",
@@ -132,6 +133,7 @@ TARGETS: dict[str, tuple[str, ...]] = {
     "mpctrack/world/geometry.py": ("min_convex_quadratic", "shadow_centre"),
     # metrics (3.4.1, 5.5.1)
     "mpctrack/sim/metrics.py": ("rising_edges", "compute_metrics", "deterministic"),
+    "mpctrack/sim/loop.py": ("_arc_clearances",),  # the flown arcs' clearances, batched
     # A*'s admissible heuristic and the scene pruning it relies on (5.4.1)
     "mpctrack/planners/search.py": ("reach_heuristic",),
     "mpctrack/costs/scene.py": ("Scene.near",),
@@ -213,8 +215,9 @@ AREAS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "line_of_sight": (("mpctrack/world/world.py", "mpctrack/world/geometry.py"),
                       ("tests/test_line_of_sight.py", "tests/test_mutation_geometry.py",
                        "tests/test_mut_world.py")),
-    "metrics": (("mpctrack/sim/metrics.py",),
-                ("tests/test_metrics.py", "tests/test_mutation_kills.py")),
+    "metrics": (("mpctrack/sim/metrics.py", "mpctrack/sim/loop.py"),
+                ("tests/test_metrics.py", "tests/test_mutation_kills.py",
+                 "tests/test_sim_batched.py")),
     "search": (("mpctrack/planners/search.py", "mpctrack/costs/scene.py"),
                ("tests/test_mutation_search.py",
                 "tests/test_search.py::test_reach_heuristic_is_admissible_at_every_node",
