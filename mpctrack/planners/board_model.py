@@ -39,7 +39,9 @@ from mpctrack.problem.config import ConfigValueError, option
 
 SHADOW_CACHE = 64  # boards whose strategy shadow matrix a planner keeps
 PAIR_CACHE = True  # also keep its entries arena-wide by cell pair (ShadowPairs; same numbers)
-GAME_CACHE = 64  # boards whose game, and what the rules derive from it alone, a planner keeps
+# boards whose game, and what the rules derive from it alone, a planner keeps (boards recur:
+# 14 distinct in 100 ch6 decisions; 64 kept 5 MiB more resident, past test_long_runs' bound)
+GAME_CACHE = 16
 T = TypeVar("T")
 
 
