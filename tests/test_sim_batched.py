@@ -93,3 +93,36 @@ def test_arc_clearances_of_no_tick_and_of_one_tick() -> None:
     want = arc_clearance(world, res.log.uav[0, 0], res.log.bank_cmd[0, 0], ac[0],
                          res.formulation.sim.dt, None)
     assert one.shape == (1, 1) and one[0, 0] == want
+
+
+
+def test_arc_clearances_of_a_sub_sample_tick_and_another_gravity() -> None:
+    """Two cases the closed loops above never meet, against the per-tick reference: a tick
+    shorter than one sample spacing (one sample: the arc's two ends, not its middle) and an
+    aircraft with another g (the turn rate is g·tan φ / V)."""
+    import dataclasses
+
+    from mpctrack.world.world import World
+
+    # a disc NFZ 10 m north of the middle of a 0.4 m eastward tick: closest mid-tick
+    world = World(bounds=np.array([-100.0, -100.0, 100.0, 100.0]),
+                  nfz_centers=np.array([[0.0, 10.0]]), nfz_radii=np.array([5.0]))
+    form = load_formulation(find_formulation("demo-arena"))
+    ac = aircraft_of(form)[0]
+    dt = 0.8 * loop.ARC_SAMPLE_M / ac.speed  # 0.4 m of path: one sample
+    start = np.array([-0.2, 0.0, 0.0, 0.0])
+    ends = loop._arc_clearances(world, start[None, None], np.zeros((1, 1)), (ac,), dt)
+    assert ends[0, 0] == arc_clearance(world, start, 0.0, ac, dt, None)
+    assert ends[0, 0] == pytest.approx(math.hypot(0.2, 10.0) - 5.0, abs=1e-9)  # not 5.0
+    for bank, g in ((0.6, ac.g), (0.6, 3.7)):  # turning, on Earth and on Mars
+        a = dataclasses.replace(ac, g=g)
+        for tick in (dt, 7.3 * dt):
+            got = loop._arc_clearances(world, start[None, None], np.array([[bank]]), (a,),
+                                       tick)
+            assert got[0, 0] == arc_clearance(world, start, bank, a, tick, None), (g, tick)
+    ahead = World(bounds=world.bounds, nfz_centers=np.array([[40.0, 0.0]]),
+                  nfz_radii=np.array([5.0]))  # the arc's end is its closest point
+    earth, mars = (loop._arc_clearances(ahead, start[None, None], np.array([[0.6]]),
+                                        (dataclasses.replace(ac, g=g),), 40 * dt)[0, 0]
+                   for g in (ac.g, 3.7))
+    assert earth > mars + 0.1  # the weaker turn (g 3.7) ends nearer the zone ahead
