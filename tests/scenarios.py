@@ -655,3 +655,16 @@ def load_benchmark(name: str) -> Any:
     spec.loader.exec_module(mod)
     return mod
 
+
+def assert_same_runs(a: Any, b: Any) -> None:
+    """Two runs of one formulation, planner and seed: the same log, field by field, and the
+    same metrics, timings aside (a cache switched on or off must change no number)."""
+    import dataclasses
+
+    for f in dataclasses.fields(a.log):
+        if f.name != "decision_ms":
+            np.testing.assert_array_equal(getattr(a.log, f.name), getattr(b.log, f.name),
+                                          f.name)
+    timing = {k for k in a.metrics if "ms" in k or k in ("wall_s", "realtime_factor")}
+    assert {k: v for k, v in a.metrics.items() if k not in timing} == \
+        {k: v for k, v in b.metrics.items() if k not in timing}

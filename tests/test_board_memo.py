@@ -5,10 +5,8 @@ decision, as a run that rebuilds everything at every decision."""
 
 from __future__ import annotations
 
-import dataclasses
-
-import numpy as np
 import pytest
+import scenarios as sc
 
 import mpctrack
 import mpctrack.planners.board_model as board_model
@@ -30,14 +28,7 @@ def test_run_same_with_and_without_game_store(name: str, planner: str, duration:
         monkeypatch.setattr(board_model, "GAME_CACHE", keep)
         monkeypatch.setattr(board_evader, "GAME_CACHE", keep)
         runs.append(simulate(form, planner, seed=2))
-    a, b = runs
-    for f in dataclasses.fields(a.log):
-        if f.name == "decision_ms":
-            continue
-        np.testing.assert_array_equal(getattr(a.log, f.name), getattr(b.log, f.name), f.name)
-    timing = {k for k in a.metrics if "ms" in k or k in ("wall_s", "realtime_factor")}
-    assert {k: v for k, v in a.metrics.items() if k not in timing} == \
-        {k: v for k, v in b.metrics.items() if k not in timing}
+    sc.assert_same_runs(*runs)
 
 
 def test_a_recurring_board_is_built_once(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -4,10 +4,9 @@ the same log as one without (planners.board_model.PAIR_CACHE)."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
+import scenarios as sc
 import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -76,14 +75,7 @@ def test_run_same_with_and_without_store(name, planner, monkeypatch):
     for on in (False, True):
         monkeypatch.setattr(board_planners, "PAIR_CACHE", on)
         runs.append(simulate(form, planner, seed=3))
-    a, b = runs
-    for f in dataclasses.fields(a.log):
-        if f.name == "decision_ms":
-            continue
-        np.testing.assert_array_equal(getattr(a.log, f.name), getattr(b.log, f.name), f.name)
-    timing = {k for k in a.metrics if "ms" in k or k in ("wall_s", "realtime_factor")}
-    assert {k: v for k, v in a.metrics.items() if k not in timing} == \
-        {k: v for k, v in b.metrics.items() if k not in timing}
+    sc.assert_same_runs(*runs)
 
 
 def test_team_matrix_in_place_is_bit_identical(high):
